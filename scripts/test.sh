@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The whole check suite, from nothing: setup, lint, format, types, architecture, tests.
+# Any failing gate fails the script (non-zero exit).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+export PATH="$PWD/.venv/bin:$PATH"
+export MPLBACKEND=Agg
+echo "[check] ruff check";         ruff check src tests benchmarks
+echo "[check] ruff format --check"; ruff format --check src tests benchmarks
+echo "[check] mypy";               mypy
+echo "[check] import contracts";   lint-imports
+echo "[check] pytest"
+pytest --cov=kitetow --cov-report=term "$@"

@@ -1,0 +1,1 @@
+"""Analysis and figures: read results (datasets, run directories), never kernel internals."""

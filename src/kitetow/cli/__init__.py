@@ -1,0 +1,35 @@
+"""The ``kitetow`` command line (typer). Each command parses, calls one library function and
+reports where the results are; no logic lives here that Python users cannot reach."""
+
+from __future__ import annotations
+
+import importlib
+
+import typer
+
+app = typer.Typer(
+    name="kitetow",
+    help="Kite-towed vehicle simulation, turbulent wind and RL control (Orzan et al.).",
+    no_args_is_help=True,
+    pretty_exceptions_show_locals=False,
+)
+wind_app = typer.Typer(help="Wind fields: generate, inspect, convert.", no_args_is_help=True)
+app.add_typer(wind_app, name="wind")
+
+# Command modules register themselves on the apps above; each owns one group of commands.
+for _mod in (
+    "kitetow.cli.simulate",
+    "kitetow.cli.config_cmd",
+    "kitetow.cli.wind_gridded",
+    "kitetow.cli.wind_couette",
+):
+    try:
+        importlib.import_module(_mod).register(app, wind_app)
+    except ModuleNotFoundError as _err:  # a module not written yet
+        if _err.name != _mod:
+            raise
+
+
+def main() -> None:
+    """Entry point of the ``kitetow`` script."""
+    app()

@@ -1,0 +1,61 @@
+"""``kitetow simulate`` and ``kitetow demo``: one flight with fixed controls, and its figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from kitetow.config import Config, ConfigError, load_config
+
+console = Console()
+
+
+def _load(config: Path | None) -> Config:
+    try:
+        return load_config(config) if config else Config()
+    except ConfigError as err:
+        console.print(f"[red]{err}[/red]")
+        raise typer.Exit(2) from None
+
+
+def simulate_cmd(
+    config: Annotated[
+        Path | None, typer.Option(help="TOML configuration (default: the paper's)")
+    ] = None,
+    duration: Annotated[float, typer.Option(help="flight time [s]")] = 120.0,
+    alpha_deg: Annotated[float, typer.Option(help="attack angle [deg]")] = 20.0,
+    psi_deg: Annotated[float, typer.Option(help="bank angle [deg]")] = 0.0,
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out/simulate"),
+) -> None:
+    """Fly with fixed controls; write the trajectory (netCDF) and its figure (PNG, PDF)."""
+    from kitetow.analysis.trajectory import save_figure, trajectory_figure
+    from kitetow.sim import simulate
+
+    cfg = _load(config)
+    out.mkdir(parents=True, exist_ok=True)
+    with console.status("compiling and flying (first run compiles the kernels, ~30 s)"):
+        traj = simulate(cfg, duration=duration, alpha_deg=alpha_deg, psi_deg=psi_deg)
+    traj.to_netcdf(out / "trajectory.nc", engine="h5netcdf")
+    paths = save_figure(trajectory_figure(traj), str(out / "trajectory"))
+    console.print(
+        f"status [bold]{traj.attrs['status']}[/bold] after {float(traj.time[-1]):.1f} s; "
+        f"vehicle moved {float(traj.vehicle_x[-1] - traj.vehicle_x[0]):.1f} m along x"
+    )
+    for p in [str(out / "trajectory.nc"), *paths]:
+        console.print(f"  wrote {p}")
+
+
+def demo_cmd(
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out/demo"),
+) -> None:
+    """The current main job: a two-minute flight in 12 m/s wind, with its figure."""
+    simulate_cmd(config=None, duration=120.0, alpha_deg=20.0, psi_deg=0.0, out=out)
+
+
+def register(app: typer.Typer, wind_app: typer.Typer) -> None:
+    """Add the commands of this module to the CLI."""
+    app.command("simulate")(simulate_cmd)
+    app.command("demo")(demo_cmd)

@@ -1,0 +1,61 @@
+"""Wind sources behind one interface (:class:`~kitetow.wind.base.WindSource`).
+
+:func:`make_wind` builds the source named by the ``kind`` of a wind configuration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from kitetow.wind.analytic import ConstantWind, LinearWind, LogNoiseWind, LogWind
+from kitetow.wind.base import WindSource
+
+_FACTORIES: dict[str, Callable[[Any], WindSource]] = {
+    "constant": ConstantWind.from_config,
+    "linear": LinearWind.from_config,
+    "log": LogWind.from_config,
+    "lognoise": LogNoiseWind.from_config,
+}
+
+
+def register_wind(kind: str, factory: Callable[[Any], WindSource]) -> None:
+    """Register a factory ``factory(config_section) -> WindSource`` for ``kind``."""
+    _FACTORIES[kind] = factory
+
+
+def _gridded_factory(cfg: Any) -> WindSource:
+    from kitetow.wind.gridded import GriddedWind
+
+    return GriddedWind.from_config(cfg)
+
+
+register_wind("gridded", _gridded_factory)
+
+
+def make_wind(cfg: Any) -> WindSource:
+    """Build the wind source described by a wind configuration section."""
+    try:
+        factory = _FACTORIES[cfg.kind]
+    except KeyError:
+        raise ValueError(
+            f"unknown wind kind {cfg.kind!r}; valid: {', '.join(sorted(_FACTORIES))}"
+        ) from None
+    return factory(cfg)
+
+
+def wind_kinds() -> tuple[str, ...]:
+    """Registered wind kinds."""
+    return tuple(sorted(_FACTORIES))
+
+
+__all__ = [
+    "ConstantWind",
+    "LinearWind",
+    "LogNoiseWind",
+    "LogWind",
+    "WindSource",
+    "make_wind",
+    "register_wind",
+    "wind_kinds",
+]
