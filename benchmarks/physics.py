@@ -1,0 +1,106 @@
+"""Physics speed: physics steps per second on one core, at paper fidelity.
+
+    python benchmarks/physics.py [--json] [--decisions N] [--repeats R]
+
+Paper fidelity: 1 ms semi-implicit Euler, 0.25 s decisions (250 steps), the action drawn at
+random every decision (so controls change as in training), constant 12 m/s wind, episodes of
+350 s restarted after a crash. The driver loop is compiled, so the figure is the kernel's cost
+(no per-decision Python). The best of ``--repeats`` runs is reported (the machine may be shared).
+Reference: the original C++ code does 5.8e6 steps/s per core on this kind of machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import time
+from typing import Any
+
+import numba
+import numpy as np
+
+from kitetow._rng import integer, seed_states, uniform
+from kitetow.config import Config, parse_config
+from kitetow.physics import layout as L
+from kitetow.physics import pack, reset_state, run_decision
+from kitetow.physics.integrators import get_integrator
+from kitetow.wind import ConstantWind, LogNoiseWind, WindSource
+
+ORIGINAL_CPP_STEPS_PER_S = 5.8e6
+
+
+@numba.njit(cache=True)
+def random_decisions(s, p, cl, cd, psi, step, wind, wdata, rng, n_decisions):
+    """Run ``n_decisions`` random decisions, resetting after each episode; returns physics steps."""
+    out = np.zeros(L.N_OUT)
+    total = 0
+    for _ in range(n_decisions):
+        status = run_decision(s, p, cl, cd, psi, integer(rng, 9), step, wind, wdata, rng, out)
+        total += int(out[L.O_N_STEPS])
+        if status != L.RUNNING:
+            x0 = 100.0 * uniform(rng)
+            y0 = -20.0 + 40.0 * uniform(rng)
+            reset_state(s, p, x0, y0, np.pi / 3, 0.0, 7, 5, 0.0)
+    return total
+
+
+def measure(config: Config, wind: WindSource, n_decisions: int, repeats: int) -> dict[str, float]:
+    """Best-of-``repeats`` physics steps per second, and the first-call (compile) time."""
+    pa = pack(config)
+    step = get_integrator(config.integrator.scheme)
+    s = np.zeros(L.N_STATE)
+    rng = seed_states(config.seed, 1)[0]
+    reset_state(s, pa.p, 50.0, 0.0, np.pi / 3, 0.0, 7, 5, 0.0)
+    t0 = time.perf_counter()
+    random_decisions(s, pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wind.data, rng, 4)
+    compile_s = time.perf_counter() - t0
+    best = 0.0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        n = random_decisions(
+            s, pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wind.data, rng, n_decisions
+        )
+        best = max(best, n / (time.perf_counter() - t0))
+    return {"steps_per_s": best, "first_call_s": compile_s}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument("--json", action="store_true", help="print one JSON line")
+    parser.add_argument("--decisions", type=int, default=8000, help="decisions per repeat")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    numba.set_num_threads(1)
+    base = Config()
+    rk4 = parse_config({**base.model_dump(), "integrator": {"scheme": "rk4", "dt": 1e-3}})
+    const = ConstantWind((12.0, 0.0, 0.0))
+    noise = LogNoiseWind(v_ref=2.4, z0=0.1, sigma=(1.5, 0.1, 0.1))
+    results: dict[str, Any] = {}
+    r = measure(base, const, args.decisions, args.repeats)
+    results["steps_per_s"] = r["steps_per_s"]
+    results["ns_per_step"] = 1e9 / r["steps_per_s"]
+    results["first_call_s"] = r["first_call_s"]
+    results["steps_per_s_log_noise"] = measure(base, noise, args.decisions, args.repeats)[
+        "steps_per_s"
+    ]
+    results["steps_per_s_rk4"] = measure(rk4, const, args.decisions // 4, args.repeats)[
+        "steps_per_s"
+    ]
+    results["decisions_per_s"] = results["steps_per_s"] / 250.0
+    results["speedup_vs_original_cpp"] = results["steps_per_s"] / ORIGINAL_CPP_STEPS_PER_S
+    results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    results["load_average_1min"] = os.getloadavg()[0]
+    results["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus"
+    results["numba"] = numba.__version__
+    if args.json:
+        print(json.dumps(results))
+    else:
+        for k, v in results.items():
+            print(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+
+
+if __name__ == "__main__":
+    main()
