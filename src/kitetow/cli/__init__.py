@@ -22,6 +22,7 @@ for _mod in (
     "kitetow.cli.config_cmd",
     "kitetow.cli.wind_gridded",
     "kitetow.cli.wind_couette",
+    "kitetow.cli.train",
 ):
     try:
         importlib.import_module(_mod).register(app, wind_app)

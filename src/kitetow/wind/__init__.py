@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from typing import Any
 
@@ -25,9 +26,10 @@ def register_wind(kind: str, factory: Callable[[Any], WindSource]) -> None:
 
 
 def _gridded_factory(cfg: Any) -> WindSource:
-    from kitetow.wind.gridded import GriddedWind
-
-    return GriddedWind.from_config(cfg)
+    # Imported on first use: reading netCDF pulls in xarray and h5netcdf.
+    gridded = importlib.import_module("kitetow.wind.gridded")
+    source: WindSource = gridded.GriddedWind.from_config(cfg)
+    return source
 
 
 register_wind("gridded", _gridded_factory)

@@ -1,0 +1,5 @@
+"""``python -m kitetow.cli``."""
+
+from kitetow.cli import main
+
+main()

@@ -1,0 +1,40 @@
+"""Smoke tests of the command line (CleanRL-style: the real entry point, tiny budgets)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import xarray as xr
+
+
+def _kitetow(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "kitetow.cli", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+
+
+def test_simulate_writes_trajectory_and_figure(tmp_path: Path) -> None:
+    r = _kitetow(
+        "simulate", "--duration", "5", "--psi-deg", "6", "--out", str(tmp_path / "o"), cwd=tmp_path
+    )
+    assert r.returncode == 0, r.stderr
+    traj = xr.open_dataset(tmp_path / "o" / "trajectory.nc", engine="h5netcdf")
+    assert float(traj.time[-1]) == pytest.approx(5.0, abs=1.1e-3)  # T/h + 1 steps, as KP
+    assert (tmp_path / "o" / "trajectory.png").stat().st_size > 10_000
+
+
+def test_config_dump_and_check(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    assert _kitetow("config", "dump", "--out", str(path), cwd=tmp_path).returncode == 0
+    assert _kitetow("config", "check", str(path), cwd=tmp_path).returncode == 0
+    path.write_text(path.read_text().replace("[kite]", "[kite]\nwingspan = 3"))
+    r = _kitetow("config", "check", str(path), cwd=tmp_path)
+    assert r.returncode == 2
+    assert "kite.wingspan" in r.stdout
