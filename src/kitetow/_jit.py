@@ -11,6 +11,7 @@ Set ``NUMBA_DISABLE_JIT=1`` to run every kernel as plain Python (the slow refere
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -27,9 +28,27 @@ JIT_FLAGS: dict[str, Any] = {
 }
 
 
+def _stable_identity(dispatcher: Any, func: Callable[..., Any]) -> Any:
+    """Give ``dispatcher`` a UUID derived from its qualified name.
+
+    Kernels take other kernels (integrator steps, wind samplers) as arguments, so their cache
+    keys contain dispatcher types. numba identifies a dispatcher across processes by a UUID
+    that is random per process: a cached kernel would then never match its own cache entry in
+    a new process, recompile every time, and can fail to save its index ("underlying object has
+    vanished", numba issues #9348, #6251). A UUID fixed by module and name makes the unpickled
+    key resolve to the live module-level dispatcher. Uses numba's ``_set_uuid`` (private; if it
+    ever disappears this degrades to numba's default behaviour).
+    """
+    set_uuid = getattr(dispatcher, "_set_uuid", None)
+    if set_uuid is not None and not isinstance(dispatcher, type):
+        with contextlib.suppress(AssertionError):  # it already has one
+            set_uuid(f"kitetow:{func.__module__}.{func.__qualname__}")
+    return dispatcher
+
+
 def njit(func: F) -> F:
     """Compile ``func`` with the package-wide flags."""
-    return numba.njit(**JIT_FLAGS)(func)
+    return _stable_identity(numba.njit(**JIT_FLAGS)(func), func)
 
 
 def njit_inline(func: F) -> F:
@@ -41,9 +60,9 @@ def njit_inline(func: F) -> F:
     reference counting is pruned and LLVM optimises the whole step as one body (measured:
     about 3x faster steps).
     """
-    return numba.njit(inline="always", **JIT_FLAGS)(func)
+    return _stable_identity(numba.njit(inline="always", **JIT_FLAGS)(func), func)
 
 
 def njit_parallel(func: F) -> F:
     """Compile ``func`` with the package-wide flags and ``parallel=True`` (prange loops)."""
-    return numba.njit(parallel=True, **JIT_FLAGS)(func)
+    return _stable_identity(numba.njit(parallel=True, **JIT_FLAGS)(func), func)
