@@ -62,7 +62,7 @@ def uniform(s: NDArray[np.uint64]) -> float:
 @njit_inline
 def integer(s: NDArray[np.uint64], n: int) -> int:
     """A uniform integer on [0, n) (n <= 2**32; the modulo bias is below 2**-32)."""
-    return int((next_u64(s) >> np.uint64(32)) % np.uint64(n))
+    return np.int64((next_u64(s) >> np.uint64(32)) % np.uint64(n))  # int64, not uint64
 
 
 @njit_inline
@@ -71,3 +71,17 @@ def normal(s: NDArray[np.uint64]) -> float:
     u1 = 1.0 - uniform(s)  # in (0, 1], so the log is finite
     u2 = uniform(s)
     return np.sqrt(-2.0 * np.log(u1)) * np.cos(_TWO_PI * u2)
+
+
+@njit_inline
+def normal_pair(s: NDArray[np.uint64]) -> tuple[float, float]:
+    """Two independent standard normal deviates (Marsaglia's polar method: no trigonometry,
+    one logarithm and one square root per pair; 1.27 pairs of uniforms on average)."""
+    while True:
+        u = 2.0 * uniform(s) - 1.0
+        v = 2.0 * uniform(s) - 1.0
+        q = u * u + v * v
+        if 0.0 < q < 1.0:
+            break
+    f = np.sqrt(-2.0 * np.log(q) / q)
+    return u * f, v * f

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from kitetow._rng import normal, seed_states, uniform
+from kitetow._rng import normal, normal_pair, seed_states, uniform
 from kitetow.config import LogNoiseWindConfig, LogWindConfig
 from kitetow.wind import ConstantWind, LinearWind, LogNoiseWind, LogWind, make_wind, wind_kinds
 
@@ -54,6 +54,10 @@ def test_rng_uniform_and_normal_moments() -> None:
     assert u.mean() == pytest.approx(0.5, abs=0.01)
     assert n.mean() == pytest.approx(0.0, abs=0.02)
     assert n.std() == pytest.approx(1.0, abs=0.02)
+    pairs = np.array([normal_pair(s) for _ in range(25000)])
+    assert pairs.mean(axis=0) == pytest.approx([0.0, 0.0], abs=0.02)
+    assert pairs.std(axis=0) == pytest.approx([1.0, 1.0], abs=0.02)
+    assert abs(np.corrcoef(pairs.T)[0, 1]) < 0.03
 
 
 def test_factory_builds_every_analytic_kind_and_rejects_unknown() -> None:

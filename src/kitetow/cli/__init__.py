@@ -23,6 +23,8 @@ for _mod in (
     "kitetow.cli.wind_gridded",
     "kitetow.cli.wind_couette",
     "kitetow.cli.train",
+    "kitetow.cli.evaluate",
+    "kitetow.cli.reproduce",
 ):
     try:
         importlib.import_module(_mod).register(app, wind_app)

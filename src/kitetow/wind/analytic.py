@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from kitetow._jit import njit_inline
-from kitetow._rng import normal
+from kitetow._rng import normal_pair
 from kitetow.config import ConstantWindConfig, LinearWindConfig, LogNoiseWindConfig, LogWindConfig
 from kitetow.wind.base import WindSource
 
@@ -56,11 +56,9 @@ def lognoise_kernel(
     environment's own generator ``rng``.
     """
     c = data[0]
-    return (
-        _log_profile(c[0], c[1], z) + c[2] * normal(rng),
-        c[3] * normal(rng),
-        c[4] * normal(rng),
-    )
+    n1, n2 = normal_pair(rng)
+    n3, _ = normal_pair(rng)
+    return _log_profile(c[0], c[1], z) + c[2] * n1, c[3] * n2, c[4] * n3
 
 
 class _ArrayWind(WindSource):

@@ -1,0 +1,619 @@
+"""Training: whole episodes of tabular SARSA in compiled code, driven from Python in chunks.
+
+:class:`Trainer` owns everything that is fixed for a run (packed physics, integrator, wind,
+observation grid, reward and learner parameters); :class:`TrainerState` holds everything that
+changes (Q table, visits, global decision counter, episode counter, every environment's physics
+state and random stream, the pending SARSA update, traces and return accumulators). A chunk
+(:meth:`Trainer.run_chunk`) runs whole *rounds* until a number of episodes or decisions is
+reached, so the state between chunks is always at a round boundary and the results do not depend
+on where chunks start or end, nor on saving and loading the state in between.
+
+**Batch mode** (``train.n_envs = K``). A round advances every environment by one decision:
+
+1. for k = 0 .. K-1 **in order**: choose the action of environment k (epsilon-greedy on the
+   shared Q table, ``eps`` of the global counter t, which is then incremented) and apply its
+   delayed SARSA update (:func:`kitetow.rl.sarsa.act_and_learn`);
+2. the physics of the K decisions, in parallel over the cores (numba ``prange``; each
+   environment touches only its own state and its own random stream);
+3. for k = 0 .. K-1 in order: reward, observation, and at the end of an episode the terminal
+   update, the metrics row and the reset of environment k.
+
+Every write to shared data happens in steps 1 and 3, sequentially in environment order, so for a
+given seed the results are bit-identical whatever the number of threads. With K = 1 this is the
+paper's algorithm (spec 3.5). The budget N = ``train.budget_decisions`` counts decisions over all
+environments; when it is reached no environment takes another decision, and the episodes in
+progress are not logged.
+
+**Random streams.** ``np.random.SeedSequence(seed)`` spawns three children: the Q-table noise
+(numpy Generator), the agent's xoshiro stream (action selection, shared, used in env order) and
+one xoshiro stream per environment (initial conditions, flow-time offset and any wind noise).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import prange
+from numpy.typing import NDArray
+
+from kitetow._jit import njit, njit_parallel
+from kitetow._rng import seed_states
+from kitetow.config import Config
+from kitetow.physics.decision import N_ACTIONS, run_decision
+from kitetow.physics.integrators import get_integrator
+from kitetow.physics.layout import (
+    CRASHED,
+    N_OUT,
+    N_STATE,
+    NONFINITE,
+    O_BETA,
+    RUNNING,
+    S_IALPHA,
+    S_IPSI,
+    S_N_FALLBACK,
+    S_T,
+    S_VX,
+    S_VY,
+)
+from kitetow.physics.params import pack
+from kitetow.rl.episode import (
+    MF_CRASH_TIME,
+    MF_DISTANCE,
+    MF_DURATION,
+    MF_EPS,
+    MF_ETA,
+    MF_RETURN,
+    MF_X,
+    MF_X0,
+    MF_Y,
+    MF_Y0,
+    MI_CRASHED,
+    MI_DECISIONS,
+    MI_ENV,
+    MI_EPISODE,
+    MI_FALLBACK,
+    MI_LENGTH,
+    MI_NONFINITE,
+    N_MF,
+    N_MI,
+    empty_metrics,
+    initial_params,
+    metrics_dict,
+    reset_env,
+    reset_env_py,
+)
+from kitetow.rl.rewards import crash_penalty, decision_reward, reward_params
+from kitetow.rl.sarsa import act_and_learn, init_q, learn_terminal, load_q, trace_capacity
+from kitetow.rl.schedules import SP_CUTOFF, SP_GAMMA, SP_LAMBDA, eps_kernel, schedule_params
+from kitetow.rl.spaces import ObservationSpace, observe_beta, observe_state
+
+#: Indices of :attr:`TrainerState.counters`.
+C_DECISIONS = 0  # global decision counter t [-]
+C_EPISODES = 1  # completed episodes [-]
+N_COUNTERS = 2
+
+STATE_FORMAT_VERSION = 1
+
+
+#: Training keys that do not change results (chunking, checkpoints, progress display).
+BOOKKEEPING_KEYS: tuple[str, ...] = (
+    "chunk_episodes",
+    "chunk_decisions",
+    "checkpoint_every_episodes",
+    "checkpoint_every_seconds",
+    "moving_average_episodes",
+)
+
+
+def config_hash(config: Config) -> str:
+    """SHA-256 of the configuration without the :data:`BOOKKEEPING_KEYS` of ``train``."""
+    data = config.model_dump(mode="json")
+    for key in BOOKKEEPING_KEYS:
+        data["train"].pop(key, None)
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+@dataclass
+class TrainerState:
+    """Everything that changes during training, as numpy arrays (saved as one ``.npz``).
+
+    Shapes use S = number of states, A = 9 actions, K = environments, C = trace capacity.
+
+    Attributes
+    ----------
+    q : float64 (S, A)
+        Action values [m].
+    visits : int64 (S, A)
+        Selection counts n(s, a) [-].
+    counters : int64 (2,)
+        Global decision counter t and completed episodes [-].
+    budget : int64 (1,)
+        Decision budget N of the run [-].
+    agent_rng : uint64 (4,)
+        The agent's xoshiro256** state (action selection).
+    env_state : float64 (K, N_STATE)
+        Physics state of each environment (``S_*`` of :mod:`kitetow.physics.layout`), SI.
+    env_rng : uint64 (K, 4)
+        Each environment's xoshiro256** state.
+    cur_obs : int64 (K,)
+        Current observation of each environment [-].
+    has_prev : bool (K,)
+        True when an update of (prev_obs, prev_act) is pending (not the first decision).
+    prev_obs, prev_act : int64 (K,)
+        The previous state-action pair [-].
+    prev_rew : float64 (K,)
+        Its reward [m].
+    ep_return : float64 (K,)
+        Return of the episode so far [m].
+    ep_length : int64 (K,)
+        Decisions of the episode so far [-].
+    ep_x0, ep_y0 : float64 (K,)
+        Start position of the vehicle [m].
+    tr_sa : int64 (K, C)
+        Traced pairs s * A + a (sarsa_lambda).
+    tr_val : float64 (K, C)
+        Their traces [-].
+    tr_pos : int64 (K, S * A)
+        Position of each pair in the trace list, -1 if none.
+    tr_n : int64 (K,)
+        Number of live traces.
+    seed : int64 (1,)
+        The seed the state was created from.
+    config_sha256 : str
+        :func:`config_hash` of the configuration.
+    """
+
+    q: NDArray[np.float64]
+    visits: NDArray[np.int64]
+    counters: NDArray[np.int64]
+    budget: NDArray[np.int64]
+    agent_rng: NDArray[np.uint64]
+    env_state: NDArray[np.float64]
+    env_rng: NDArray[np.uint64]
+    cur_obs: NDArray[np.int64]
+    has_prev: NDArray[np.bool_]
+    prev_obs: NDArray[np.int64]
+    prev_act: NDArray[np.int64]
+    prev_rew: NDArray[np.float64]
+    ep_return: NDArray[np.float64]
+    ep_length: NDArray[np.int64]
+    ep_x0: NDArray[np.float64]
+    ep_y0: NDArray[np.float64]
+    tr_sa: NDArray[np.int64]
+    tr_val: NDArray[np.float64]
+    tr_pos: NDArray[np.int64]
+    tr_n: NDArray[np.int64]
+    seed: NDArray[np.int64]
+    config_sha256: str
+
+    @property
+    def decisions(self) -> int:
+        """Decisions taken so far (global t) [-]."""
+        return int(self.counters[C_DECISIONS])
+
+    @property
+    def episodes(self) -> int:
+        """Completed episodes [-]."""
+        return int(self.counters[C_EPISODES])
+
+    @property
+    def done(self) -> bool:
+        """True once the decision budget is spent."""
+        return self.decisions >= int(self.budget[0])
+
+    @property
+    def n_envs(self) -> int:
+        """Number of environments K [-]."""
+        return int(self.env_state.shape[0])
+
+    def copy(self) -> TrainerState:
+        """A deep copy."""
+        kw: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            kw[f.name] = v.copy() if isinstance(v, np.ndarray) else v
+        return TrainerState(**kw)
+
+    def as_arrays(self) -> dict[str, Any]:
+        """The fields as a dict of numpy arrays (what :meth:`save` writes)."""
+        arrays: dict[str, Any] = {f.name: getattr(self, f.name) for f in fields(self)}
+        arrays["config_sha256"] = np.array(self.config_sha256)
+        arrays["format_version"] = np.array(STATE_FORMAT_VERSION)
+        return arrays
+
+    def save(self, path: str | Path) -> None:
+        """Write the state to ``path`` (``.npz``) atomically: temp file, fsync, rename."""
+        atomic_savez(Path(path), self.as_arrays())
+
+    @classmethod
+    def load(cls, path: str | Path) -> TrainerState:
+        """Read a state written by :meth:`save`; ``ValueError`` naming the file if incomplete."""
+        path = Path(path)
+        with np.load(path, allow_pickle=False) as z:
+            names = [f.name for f in fields(cls)]
+            missing = [n for n in names if n not in z.files]
+            if missing:
+                raise ValueError(f"{path}: not a trainer state, missing {missing}")
+            version = int(z["format_version"]) if "format_version" in z.files else -1
+            if version != STATE_FORMAT_VERSION:
+                raise ValueError(
+                    f"{path}: trainer state format {version}, this version reads {STATE_FORMAT_VERSION}"
+                )
+            kw: dict[str, Any] = {n: z[n].copy() for n in names}
+        kw["config_sha256"] = str(kw["config_sha256"])
+        return cls(**kw)
+
+    def equal(self, other: TrainerState) -> bool:
+        """True when every array is bit-identical (NaN == NaN)."""
+        for f in fields(self):
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray):
+                if a.shape != b.shape or a.dtype != b.dtype:
+                    return False
+                if a.tobytes() != b.tobytes():
+                    return False
+            elif a != b:
+                return False
+        return True
+
+
+def atomic_savez(path: Path, arrays: dict[str, Any]) -> None:
+    """``np.savez`` to ``path`` through a temporary file in the same folder, fsync and rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    fsync_dir(path.parent)
+
+
+def fsync_dir(folder: Path) -> None:
+    """fsync a directory so that a rename in it is durable (no-op where unsupported)."""
+    try:
+        dfd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(dfd)
+    except OSError:
+        pass
+    finally:
+        os.close(dfd)
+
+
+def prefer_passive_wait() -> None:
+    """Make idle OpenMP threads sleep instead of spin (``OMP_WAIT_POLICY=PASSIVE``).
+
+    A round ends with the threads waiting for each other; on a machine shared with other
+    processes, spinning threads took the cores from the working ones and two threads ran ~10x
+    slower than one (measured, GNU OpenMP layer). Effective only before the first parallel
+    kernel starts the OpenMP runtime; an explicit setting in the environment wins.
+    """
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+
+# ----------------------------------------------------------------------------- the kernel
+@njit_parallel
+def _physics_round(
+    env_s: np.ndarray,
+    p: np.ndarray,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    psi: np.ndarray,
+    acts: np.ndarray,
+    active: np.ndarray,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    env_rng: np.ndarray,
+    outs: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """One decision of every active environment, in parallel (each touches only its own row)."""
+    for k in prange(env_s.shape[0]):
+        if active[k]:
+            status[k] = run_decision(
+                env_s[k], p, cl, cd, psi, acts[k], step, wind, wdata, env_rng[k], outs[k]
+            )
+
+
+@njit
+def _train_chunk(
+    p: np.ndarray,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    psi: np.ndarray,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    edges: np.ndarray,
+    rp: np.ndarray,
+    sp: np.ndarray,
+    ic: np.ndarray,
+    budget: int,
+    q: np.ndarray,
+    visits: np.ndarray,
+    counters: np.ndarray,
+    agent_rng: np.ndarray,
+    env_s: np.ndarray,
+    env_rng: np.ndarray,
+    cur_obs: np.ndarray,
+    has_prev: np.ndarray,
+    prev_obs: np.ndarray,
+    prev_act: np.ndarray,
+    prev_rew: np.ndarray,
+    ep_ret: np.ndarray,
+    ep_len: np.ndarray,
+    ep_x0: np.ndarray,
+    ep_y0: np.ndarray,
+    tr_sa: np.ndarray,
+    tr_val: np.ndarray,
+    tr_pos: np.ndarray,
+    tr_n: np.ndarray,
+    max_episodes: int,
+    max_decisions: int,
+    mf: np.ndarray,
+    mi: np.ndarray,
+) -> int:
+    """Run rounds until ``max_episodes`` episodes ended or ``max_decisions`` decisions were taken
+    in this call (checked between rounds) or the budget is spent; returns the metric rows written.
+
+    ``mf``/``mi`` need ``max_episodes + K - 1`` rows.
+    """
+    n_env = env_s.shape[0]
+    n_alpha = cl.shape[0]
+    n_psi = psi.shape[0]
+    acts = np.zeros(n_env, dtype=np.int64)
+    active = np.zeros(n_env, dtype=np.bool_)
+    status = np.zeros(n_env, dtype=np.int64)
+    outs = np.zeros((n_env, N_OUT))
+    eps_last = np.zeros(n_env)
+    d_start = counters[C_DECISIONS]
+    n_rows = 0
+    while (
+        n_rows < max_episodes
+        and counters[C_DECISIONS] - d_start < max_decisions
+        and counters[C_DECISIONS] < budget
+    ):
+        # 1. action selection and delayed updates, sequentially in environment order
+        for k in range(n_env):
+            t = counters[C_DECISIONS]
+            if t >= budget:
+                active[k] = False
+                continue
+            a, eps, _eta = act_and_learn(
+                q, visits, sp, agent_rng, t, cur_obs[k], has_prev[k], prev_obs[k], prev_act[k],
+                prev_rew[k], tr_sa[k], tr_val[k], tr_pos[k], tr_n[k : k + 1],
+            )  # fmt: skip
+            acts[k] = a
+            eps_last[k] = eps
+            active[k] = True
+            counters[C_DECISIONS] = t + 1
+        # 2. physics, in parallel over environments
+        if n_env == 1:
+            status[0] = run_decision(
+                env_s[0], p, cl, cd, psi, acts[0], step, wind, wdata, env_rng[0], outs[0]
+            )
+        else:
+            _physics_round(
+                env_s, p, cl, cd, psi, acts, active, step, wind, wdata, env_rng, outs, status
+            )
+        # 3. rewards, terminal updates, metrics and resets, sequentially in environment order
+        for k in range(n_env):
+            if not active[k]:
+                continue
+            r = decision_reward(outs[k], rp)
+            ep_ret[k] += r
+            ep_len[k] += 1
+            st = status[k]
+            if st == RUNNING:
+                prev_obs[k] = cur_obs[k]
+                prev_act[k] = acts[k]
+                prev_rew[k] = r
+                has_prev[k] = True
+                cur_obs[k] = observe_beta(env_s[k], outs[k, O_BETA], edges, n_psi)
+                continue
+            s = env_s[k]
+            t_end = s[S_T]
+            failed = st in (CRASHED, NONFINITE)
+            r_term = crash_penalty(t_end, rp) if failed else 0.0
+            eta = learn_terminal(
+                q, visits, sp, cur_obs[k], acts[k], r, r_term, tr_sa[k], tr_val[k], tr_pos[k],
+                tr_n[k : k + 1],
+            )  # fmt: skip
+            ep_ret[k] += r_term
+            row = n_rows
+            mf[row, MF_RETURN] = ep_ret[k]
+            mf[row, MF_DISTANCE] = s[S_VX] - ep_x0[k]
+            mf[row, MF_X] = s[S_VX]
+            mf[row, MF_Y] = s[S_VY]
+            mf[row, MF_X0] = ep_x0[k]
+            mf[row, MF_Y0] = ep_y0[k]
+            mf[row, MF_DURATION] = t_end
+            mf[row, MF_CRASH_TIME] = t_end if st == CRASHED else np.nan
+            mf[row, MF_EPS] = eps_last[k]
+            mf[row, MF_ETA] = eta
+            mi[row, MI_LENGTH] = ep_len[k]
+            mi[row, MI_CRASHED] = 1 if st == CRASHED else 0
+            mi[row, MI_NONFINITE] = 1 if st == NONFINITE else 0
+            mi[row, MI_FALLBACK] = int(s[S_N_FALLBACK])
+            mi[row, MI_ENV] = k
+            mi[row, MI_EPISODE] = counters[C_EPISODES]
+            mi[row, MI_DECISIONS] = counters[C_DECISIONS]
+            n_rows += 1
+            counters[C_EPISODES] += 1
+            x0, y0 = reset_env(s, p, ic, env_rng[k], n_alpha, n_psi)
+            ep_x0[k] = x0
+            ep_y0[k] = y0
+            ep_ret[k] = 0.0
+            ep_len[k] = 0
+            has_prev[k] = False
+            cur_obs[k] = observe_state(s, edges, n_psi)
+    return n_rows
+
+
+# ----------------------------------------------------------------------------- driver
+class Trainer:
+    """Tabular SARSA on the kite-towed vehicle, run in compiled chunks.
+
+    Parameters
+    ----------
+    config
+        The validated configuration (episode length, grids, reward, learner, budget, K).
+    wind
+        The wind source (:func:`kitetow.wind.make_wind` of ``config.wind`` if omitted).
+
+    Examples
+    --------
+    >>> trainer = Trainer(config)                               # doctest: +SKIP
+    >>> state = trainer.init_state(config.seed)                 # doctest: +SKIP
+    >>> while not state.done:                                   # doctest: +SKIP
+    ...     metrics = trainer.run_chunk(state, max_episodes=200)
+    """
+
+    def __init__(self, config: Config, wind: Any = None) -> None:
+        if wind is None:
+            from kitetow.wind import make_wind
+
+            wind = make_wind(config.wind)
+        prefer_passive_wait()
+        self.config = config
+        self.wind = wind
+        self.phys = pack(config)
+        self.step = get_integrator(config.integrator.scheme)
+        self.space = ObservationSpace.from_config(config)
+        self.rp = reward_params(config)
+        self.sp = schedule_params(config)
+        self.ic = initial_params(config, offset_range=float(wind.time_offset_range))
+        self.budget = int(config.train.budget_decisions)
+        self.n_envs = int(config.train.n_envs)
+        self.n_actions = N_ACTIONS
+        self.config_sha256 = config_hash(config)
+
+    @property
+    def n_states(self) -> int:
+        """Number of observation states [-]."""
+        return self.space.n_states
+
+    def init_state(self, seed: int | None = None) -> TrainerState:
+        """A fresh state: Q0 (1 + noise xi) (or the table of ``sarsa.q_init_path``), zero visits,
+        every environment at the start of an episode. ``seed`` defaults to ``config.seed``."""
+        seed = self.config.seed if seed is None else int(seed)
+        q_ss, agent_ss, env_ss = np.random.SeedSequence(seed).spawn(3)
+        n_s, n_a, k_env = self.n_states, self.n_actions, self.n_envs
+        sc = self.config.sarsa
+        if sc.q_init_path is not None:
+            q = load_q(sc.q_init_path, n_s, n_a)
+        else:
+            q = init_q(n_s, n_a, sc.q0, sc.q0_noise, q_ss)
+        cap = trace_capacity(self.sp[SP_GAMMA], self.sp[SP_LAMBDA], self.sp[SP_CUTOFF], n_s * n_a)
+        st = TrainerState(
+            q=np.ascontiguousarray(q, dtype=np.float64),
+            visits=np.zeros((n_s, n_a), dtype=np.int64),
+            counters=np.zeros(N_COUNTERS, dtype=np.int64),
+            budget=np.array([self.budget], dtype=np.int64),
+            agent_rng=seed_states(agent_ss, 1)[0].copy(),
+            env_state=np.zeros((k_env, N_STATE)),
+            env_rng=seed_states(env_ss, k_env),
+            cur_obs=np.zeros(k_env, dtype=np.int64),
+            has_prev=np.zeros(k_env, dtype=np.bool_),
+            prev_obs=np.zeros(k_env, dtype=np.int64),
+            prev_act=np.zeros(k_env, dtype=np.int64),
+            prev_rew=np.zeros(k_env),
+            ep_return=np.zeros(k_env),
+            ep_length=np.zeros(k_env, dtype=np.int64),
+            ep_x0=np.zeros(k_env),
+            ep_y0=np.zeros(k_env),
+            tr_sa=np.zeros((k_env, cap), dtype=np.int64),
+            tr_val=np.zeros((k_env, cap)),
+            tr_pos=np.full((k_env, n_s * n_a), -1, dtype=np.int64),
+            tr_n=np.zeros(k_env, dtype=np.int64),
+            seed=np.array([seed], dtype=np.int64),
+            config_sha256=self.config_sha256,
+        )
+        p = self.phys
+        for k in range(k_env):
+            x0, y0 = reset_env_py(st.env_state[k], p.p, self.ic, st.env_rng[k], p.n_alpha, p.n_psi)
+            st.ep_x0[k], st.ep_y0[k] = x0, y0
+            st.cur_obs[k] = self.space.observe(
+                int(st.env_state[k, S_IALPHA]), int(st.env_state[k, S_IPSI]), 0.0
+            )
+        return st
+
+    def check_state(self, state: TrainerState) -> None:
+        """``ValueError`` when ``state`` does not belong to this trainer's configuration."""
+        if state.config_sha256 != self.config_sha256:
+            raise ValueError(
+                "trainer state was made with another configuration "
+                f"(config sha256 {state.config_sha256[:12]} != {self.config_sha256[:12]})"
+            )
+        if state.q.shape != (self.n_states, self.n_actions) or state.n_envs != self.n_envs:
+            raise ValueError(
+                f"trainer state shape q{state.q.shape}, K={state.n_envs} does not match "
+                f"({self.n_states}, {self.n_actions}), K={self.n_envs}"
+            )
+
+    def run_chunk(
+        self, state: TrainerState, max_episodes: int, max_decisions: int | None = None
+    ) -> dict[str, NDArray[Any]]:
+        """Advance ``state`` in place by whole rounds until ``max_episodes`` episodes have ended
+        (up to K - 1 more in batch mode), ``max_decisions`` decisions were taken, or the budget
+        is spent. Returns the per-episode metrics of the episodes that ended (columns of
+        :data:`kitetow.rl.episode.FLOAT_COLUMNS` and ``INT_COLUMNS``)."""
+        if max_episodes < 1:
+            raise ValueError(f"max_episodes = {max_episodes}: must be >= 1")
+        max_dec = np.iinfo(np.int64).max if max_decisions is None else int(max_decisions)
+        if max_dec < 1:
+            raise ValueError(f"max_decisions = {max_decisions}: must be >= 1")
+        # an episode has at least one decision: no more rows than decisions can be needed
+        remaining = max(int(state.budget[0]) - state.decisions, 0)
+        rows = min(int(max_episodes), remaining, max_dec) + state.n_envs
+        mf = np.zeros((rows, N_MF))
+        mi = np.zeros((rows, N_MI), dtype=np.int64)
+        p = self.phys
+        n = _train_chunk(
+            p.p, p.cl, p.cd, p.psi, self.step, self.wind.kernel, self.wind.data,
+            self.space.beta_edges, self.rp, self.sp, self.ic, int(state.budget[0]),
+            state.q, state.visits, state.counters, state.agent_rng, state.env_state, state.env_rng,
+            state.cur_obs, state.has_prev, state.prev_obs, state.prev_act, state.prev_rew,
+            state.ep_return, state.ep_length, state.ep_x0, state.ep_y0,
+            state.tr_sa, state.tr_val, state.tr_pos, state.tr_n,
+            int(max_episodes), max_dec, mf, mi,
+        )  # fmt: skip
+        return metrics_dict(mf, mi, int(n))
+
+    def eps_now(self, state: TrainerState) -> float:
+        """Exploration probability at the state's global decision counter [-]."""
+        return float(eps_kernel(float(state.decisions), self.sp))
+
+    def train(
+        self, state: TrainerState | None = None, chunk_episodes: int | None = None
+    ) -> tuple[TrainerState, dict[str, NDArray[Any]]]:
+        """Run to the end of the budget in memory; returns the final state and all metrics."""
+        state = self.init_state() if state is None else state
+        chunk = self.config.train.chunk_episodes if chunk_episodes is None else chunk_episodes
+        parts: list[dict[str, NDArray[Any]]] = []
+        while not state.done:
+            parts.append(self.run_chunk(state, chunk))
+        return state, concat_metrics(parts)
+
+
+def concat_metrics(parts: list[dict[str, NDArray[Any]]]) -> dict[str, NDArray[Any]]:
+    """Concatenate per-chunk metric dicts column by column."""
+    if not parts:
+        return empty_metrics()
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

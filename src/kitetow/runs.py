@@ -1,0 +1,579 @@
+"""Training run directories: create, train with checkpoints, resume, read back.
+
+A run directory holds::
+
+    config.toml            the resolved configuration (every key, defaults included)
+    meta.json              seed, package versions, git revision, host, creation time, command
+    status.json            "running" | "interrupted" | "complete", decisions, episodes, times
+    checkpoint.npz         the latest TrainerState (+ run bookkeeping), written atomically
+    metrics/part_NNNNN.npz per-episode metrics, columnar, one part per checkpoint
+    q_table.npz            final Q table and visit counts (arrays ``q``, ``visits``)
+    q_table.csv            final Q table, n_states rows x 9 columns (text)
+    visits.csv             final visit counts, n_states x 9 (text)
+    summary.json           final numbers (episodes, decisions/s, moving averages)
+    greedy.json            optional greedy evaluation of the final Q table
+
+Consistency after a crash (SIGKILL, power loss): a checkpoint is written after the metrics part
+of the episodes it covers, and records how many parts it covers; on resume, parts beyond that
+number (written after the last checkpoint) are deleted and their episodes are run again. Because
+the trainer only stops between rounds, a resumed run ends with exactly the Q table of an
+uninterrupted run with the same seed.
+
+SIGINT (Ctrl-C) and SIGTERM are caught: the current chunk finishes (at most
+``train.chunk_decisions`` decisions), a checkpoint is written and :func:`train_run` returns with
+status ``"interrupted"``.
+"""
+
+from __future__ import annotations
+
+import collections
+import datetime as _dt
+import json
+import os
+import platform
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kitetow.config import Config, dump_config, load_config
+from kitetow.rl.episode import empty_metrics
+from kitetow.rl.trainer import Trainer, TrainerState, atomic_savez, concat_metrics, fsync_dir
+
+CONFIG_FILE = "config.toml"
+META_FILE = "meta.json"
+STATUS_FILE = "status.json"
+CHECKPOINT_FILE = "checkpoint.npz"
+METRICS_DIR = "metrics"
+_PART_RE = re.compile(r"^part_(\d{5,})\.npz$")
+
+#: Set to ``"kill_after_metrics:N"`` or ``"kill_after_checkpoint:N"`` to SIGKILL the process
+#: right after metrics part N / checkpoint N is written (crash-consistency tests only).
+FAULT_ENV = "KITETOW_FAULT_INJECT"
+
+
+class RunError(RuntimeError):
+    """A run directory is missing, incomplete or inconsistent. The message names the path."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Outcome of :func:`train_run`."""
+
+    run_dir: Path
+    status: str
+    episodes: int
+    decisions: int
+    wall_time: float
+
+    @property
+    def exit_code(self) -> int:
+        """0 when complete, 130 when interrupted."""
+        return 0 if self.status == "complete" else 130
+
+
+# ----------------------------------------------------------------------------- metadata
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages that determine results."""
+    out = {"python": platform.python_version()}
+    for name in ("kitetow", "numpy", "numba", "llvmlite", "pydantic", "scipy"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def git_revision(path: Path | None = None) -> dict[str, Any]:
+    """``{"commit": sha or None, "dirty": bool or None}`` of the repository holding ``path``
+    (default: this package's source)."""
+    where = path if path is not None else Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=10
+        )
+        if sha.returncode != 0:
+            return {"commit": None, "dirty": None}
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=where,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        return {"commit": sha.stdout.strip(), "dirty": bool(dirty.stdout.strip())}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(data, f, indent=2, sort_keys=True)
+        f.write("\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    with open(path, encoding="utf-8") as f:
+        data: dict[str, Any] = json.load(f)
+    return data
+
+
+# ----------------------------------------------------------------------------- run directory
+def default_run_dir(config_path: Path | None) -> Path:
+    """``runs/<config stem>-<UTC time>`` under the current directory."""
+    stem = config_path.stem if config_path is not None else "default"
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    return Path("runs") / f"{stem}-{stamp}"
+
+
+def create_run(config: Config, out: Path, command: list[str] | None = None) -> Path:
+    """Make the run directory ``out`` with the resolved config and the metadata.
+
+    Raises :class:`RunError` if ``out`` already holds a run (use :func:`train_run` with
+    ``resume=True`` to continue it).
+    """
+    out = Path(out)
+    if (out / CONFIG_FILE).exists() or (out / CHECKPOINT_FILE).exists():
+        raise RunError(f"{out}: already holds a run; continue it with --resume {out}")
+    (out / METRICS_DIR).mkdir(parents=True, exist_ok=True)
+    dump_config(config, out / CONFIG_FILE)
+    meta = {
+        "seed": config.seed,
+        "created": _now(),
+        "versions": package_versions(),
+        "git": git_revision(),
+        "host": socket.gethostname(),
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "command": command if command is not None else sys.argv,
+        "format": "kitetow-run-1",
+    }
+    _write_json(out / META_FILE, meta)
+    fsync_dir(out)
+    return out
+
+
+def _parts(run_dir: Path) -> list[tuple[int, Path]]:
+    folder = run_dir / METRICS_DIR
+    if not folder.is_dir():
+        return []
+    found = []
+    for p in folder.iterdir():
+        m = _PART_RE.match(p.name)
+        if m:
+            found.append((int(m.group(1)), p))
+    return sorted(found)
+
+
+def load_metrics(run_dir: str | Path) -> dict[str, NDArray[Any]]:
+    """Every per-episode metric of the run, concatenated in episode order.
+
+    Parts written after the last checkpoint (not yet covered by it) are included if present.
+    """
+    parts = []
+    for _, p in _parts(Path(run_dir)):
+        with np.load(p, allow_pickle=False) as z:
+            parts.append({k: z[k] for k in z.files})
+    return concat_metrics(parts) if parts else empty_metrics()
+
+
+def load_q_table(run_dir: str | Path) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """(Q, visits) of a finished run, or of its last checkpoint when it is not finished."""
+    run_dir = Path(run_dir)
+    if (run_dir / "q_table.npz").exists():
+        with np.load(run_dir / "q_table.npz", allow_pickle=False) as z:
+            return z["q"].copy(), z["visits"].copy()
+    if (run_dir / CHECKPOINT_FILE).exists():
+        st = TrainerState.load(run_dir / CHECKPOINT_FILE)
+        return st.q, st.visits
+    raise RunError(f"{run_dir}: no q_table.npz and no {CHECKPOINT_FILE}")
+
+
+def load_run_config(run_dir: str | Path) -> Config:
+    """The resolved configuration of a run."""
+    path = Path(run_dir) / CONFIG_FILE
+    if not path.exists():
+        raise RunError(f"{run_dir}: not a run directory (no {CONFIG_FILE})")
+    return load_config(path)
+
+
+# ----------------------------------------------------------------------------- signals, faults
+class _StopFlag:
+    """Set by SIGINT/SIGTERM; the training loop checks it between chunks."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.signum = signum
+
+
+@contextmanager
+def _catch_signals(flag: _StopFlag) -> Iterator[None]:
+    if threading_is_main():
+        old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
+    else:  # pragma: no cover - signals can only be handled in the main thread
+        old = {}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def threading_is_main() -> bool:
+    """True in the main thread (where signal handlers can be installed)."""
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _fault(kind: str, index: int) -> None:
+    spec = os.environ.get(FAULT_ENV, "")
+    if spec and spec == f"{kind}:{index}":
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+# ----------------------------------------------------------------------------- training
+class _Progress:
+    """Rich progress bar (or nothing) for a training run."""
+
+    def __init__(self, enabled: bool, total: int, completed: int, window: int) -> None:
+        self.enabled = enabled
+        self.window = window
+        self._bar: Any = None
+        self._task: Any = None
+        self.total = total
+        self.completed = completed
+        if enabled:
+            from rich.progress import (
+                BarColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self._bar = Progress(
+                TextColumn("[bold]train[/bold]"),
+                BarColumn(),
+                TextColumn("{task.percentage:>5.1f}%"),
+                TextColumn("ep {task.fields[episodes]}"),
+                TextColumn("{task.fields[rate]} dec/s"),
+                TextColumn("MA{task.fields[window]} dist {task.fields[ma]} m"),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+                refresh_per_second=2,
+            )
+
+    def __enter__(self) -> _Progress:
+        if self._bar is not None:
+            self._bar.__enter__()
+            self._task = self._bar.add_task(
+                "train", total=self.total, completed=self.completed, episodes=0, rate="-", ma="-",
+                window=self.window,
+            )  # fmt: skip
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)
+
+    def update(self, decisions: int, episodes: int, rate: float, ma: float | None) -> None:
+        if self._bar is not None:
+            self._bar.update(
+                self._task,
+                completed=decisions,
+                episodes=episodes,
+                rate=f"{rate:.3g}",
+                ma="-" if ma is None else f"{ma:.0f}",
+            )
+
+
+def _save_checkpoint(run_dir: Path, state: TrainerState, n_parts: int, wall: float) -> None:
+    arrays: dict[str, Any] = state.as_arrays()
+    arrays["run_n_parts"] = np.array(n_parts, dtype=np.int64)
+    arrays["run_wall_time"] = np.array(wall)
+    atomic_savez(run_dir / CHECKPOINT_FILE, arrays)
+
+
+def _load_checkpoint(run_dir: Path) -> tuple[TrainerState, int, float]:
+    path = run_dir / CHECKPOINT_FILE
+    state = TrainerState.load(path)
+    with np.load(path, allow_pickle=False) as z:
+        n_parts = int(z["run_n_parts"]) if "run_n_parts" in z.files else 0
+        wall = float(z["run_wall_time"]) if "run_wall_time" in z.files else 0.0
+    return state, n_parts, wall
+
+
+def _write_part(run_dir: Path, index: int, metrics: dict[str, NDArray[Any]]) -> None:
+    atomic_savez(run_dir / METRICS_DIR / f"part_{index:05d}.npz", dict(metrics))
+
+
+def _write_final(run_dir: Path, state: TrainerState) -> None:
+    atomic_savez(run_dir / "q_table.npz", {"q": state.q, "visits": state.visits})
+    np.savetxt(run_dir / "q_table.csv", state.q, delimiter=",", fmt="%.10g")
+    np.savetxt(run_dir / "visits.csv", state.visits, delimiter=",", fmt="%d")
+
+
+def train_run(
+    run_dir: str | Path,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    trainer: Trainer | None = None,
+    wind: Any = None,
+    log: Any = None,
+) -> RunResult:
+    """Train in the run directory ``run_dir`` (made by :func:`create_run`) to the end of its
+    budget, checkpointing; with ``resume`` continue from its last checkpoint.
+
+    Parameters
+    ----------
+    run_dir
+        The run directory.
+    resume
+        Continue from ``checkpoint.npz`` (metrics parts it does not cover are deleted). Without a
+        checkpoint the run starts from the beginning.
+    progress
+        Show a rich progress bar.
+    trainer, wind
+        Reuse a trainer (must match the run's config) or pass a wind source.
+    log
+        ``callable(str)`` for one-line messages (default: nothing).
+    """
+    run_dir = Path(run_dir)
+    say = log if log is not None else (lambda _msg: None)
+    config = load_run_config(run_dir)
+    trainer = trainer if trainer is not None else Trainer(config, wind)
+    tc = config.train
+    n_parts = 0
+    wall_before = 0.0
+    if (run_dir / CHECKPOINT_FILE).exists():
+        if not resume:
+            raise RunError(f"{run_dir}: has a checkpoint; continue it with --resume {run_dir}")
+        state, n_parts, wall_before = _load_checkpoint(run_dir)
+        trainer.check_state(state)
+        for idx, p in _parts(run_dir):
+            if idx >= n_parts:
+                p.unlink()  # episodes after the checkpoint: they are run again
+        say(f"resuming at {state.decisions} decisions, {state.episodes} episodes")
+    else:
+        state = trainer.init_state(config.seed)
+        for _, p in _parts(run_dir):
+            p.unlink()
+    recent: collections.deque[float] = collections.deque(maxlen=tc.moving_average_episodes)
+    if n_parts:
+        dist = load_metrics(run_dir)["distance"]
+        recent.extend(dist[-tc.moving_average_episodes :].tolist())
+
+    flag = _StopFlag()
+    buffer: list[dict[str, NDArray[Any]]] = []
+    buffered = 0
+    t_start = time.perf_counter()
+    t_ckpt = t_start
+    rate = 0.0
+
+    def checkpoint() -> None:
+        nonlocal n_parts, buffer, buffered, t_ckpt
+        if buffer:
+            _write_part(run_dir, n_parts, concat_metrics(buffer))
+            _fault("kill_after_metrics", n_parts)
+            n_parts += 1
+        _save_checkpoint(run_dir, state, n_parts, wall_before + time.perf_counter() - t_start)
+        _fault("kill_after_checkpoint", n_parts - 1)
+        buffer, buffered, t_ckpt = [], 0, time.perf_counter()
+        write_status("running")
+
+    def write_status(status: str) -> None:
+        wall = wall_before + time.perf_counter() - t_start
+        _write_json(
+            run_dir / STATUS_FILE,
+            {
+                "status": status,
+                "decisions": state.decisions,
+                "budget": int(state.budget[0]),
+                "episodes": state.episodes,
+                "wall_time_s": wall,
+                "updated": _now(),
+            },
+        )
+
+    write_status("running")
+    with (
+        _catch_signals(flag),
+        _Progress(
+            progress, int(state.budget[0]), state.decisions, tc.moving_average_episodes
+        ) as bar,
+    ):
+        while not state.done and flag.signum is None:
+            t0 = time.perf_counter()
+            d0 = state.decisions
+            m = trainer.run_chunk(state, tc.chunk_episodes, tc.chunk_decisions)
+            el = time.perf_counter() - t0
+            rate = (state.decisions - d0) / el if el > 0 else 0.0
+            if m["distance"].size:
+                buffer.append(m)
+                buffered += int(m["distance"].size)
+                recent.extend(m["distance"].tolist())
+            bar.update(
+                state.decisions,
+                state.episodes,
+                rate,
+                float(np.mean(recent)) if recent else None,
+            )
+            if (
+                buffered >= tc.checkpoint_every_episodes
+                or time.perf_counter() - t_ckpt >= tc.checkpoint_every_seconds
+            ):
+                checkpoint()
+        checkpoint()
+    wall = wall_before + time.perf_counter() - t_start
+    if flag.signum is not None and not state.done:
+        write_status("interrupted")
+        say(
+            f"interrupted by {signal.Signals(flag.signum).name} at {state.decisions} decisions; "
+            f"continue with: kitetow train --resume {run_dir}"
+        )
+        return RunResult(run_dir, "interrupted", state.episodes, state.decisions, wall)
+    _write_final(run_dir, state)
+    metrics = load_metrics(run_dir)
+    window = tc.moving_average_episodes
+    tail = slice(-window, None)
+    summary = {
+        "episodes": state.episodes,
+        "decisions": state.decisions,
+        "wall_time_s": wall,
+        "decisions_per_s": state.decisions / wall if wall > 0 else None,
+        "last_chunk_decisions_per_s": rate,
+        "moving_average_window": window,
+        "final_mean_distance_m": _mean(metrics["distance"][tail]),
+        "final_mean_return_m": _mean(metrics["return"][tail]),
+        "final_crash_fraction": _mean(metrics["crashed"][tail]),
+        "final_mean_length": _mean(metrics["length"][tail]),
+        "total_crashes": int(metrics["crashed"].sum()),
+        "total_nonfinite": int(metrics["nonfinite"].sum()),
+    }
+    _write_json(run_dir / "summary.json", summary)
+    write_status("complete")
+    return RunResult(run_dir, "complete", state.episodes, state.decisions, wall)
+
+
+def _mean(x: NDArray[Any]) -> float | None:
+    return float(np.mean(x)) if x.size else None
+
+
+def greedy_evaluation(
+    run_dir: str | Path,
+    n_episodes: int,
+    duration: float | None = None,
+    seed: int | None = None,
+    wind: Any = None,
+) -> dict[str, Any]:
+    """Roll out the greedy policy of the run's final Q table and write ``greedy.json``.
+
+    ``duration`` defaults to ``evaluate.duration`` (600 s); initial alpha and psi are random
+    (spec 4.1); ``seed`` defaults to the run's seed + 1 (streams distinct from training).
+    """
+    from kitetow.rl.policies import greedy_rollout
+
+    run_dir = Path(run_dir)
+    config = load_run_config(run_dir)
+    q, _ = load_q_table(run_dir)
+    t_ep = config.evaluate.duration if duration is None else float(duration)
+    res = greedy_rollout(
+        config, q, n_episodes=n_episodes, duration=t_ep,
+        seed=config.seed + 1 if seed is None else seed, wind=wind,
+    )  # fmt: skip
+    d = res["distance"]
+    out = {
+        "episodes": int(n_episodes),
+        "duration_s": t_ep,
+        "distance_mean_m": float(d.mean()),
+        "distance_median_m": float(np.median(d)),
+        "distance_min_m": float(d.min()),
+        "distance_max_m": float(d.max()),
+        "mean_speed_m_s": float(d.mean() / t_ep),
+        "crash_fraction": float(res["crashed"].mean()),
+        "mean_kite_height_m": float(res["mean_height"].mean()),
+        "distances_m": d.tolist(),
+    }
+    _write_json(run_dir / "greedy.json", out)
+    return out
+
+
+def moving_average(x: NDArray[Any], window: int) -> NDArray[np.float64]:
+    """Trailing mean over the last ``window`` values (fewer at the start) [same unit as x]."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.size == 0:
+        return x
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    idx = np.arange(1, x.size + 1)
+    lo = np.maximum(idx - window, 0)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+def learning_curve_figure(
+    run_dir: str | Path,
+    path: str | Path,
+    window: int | None = None,
+    title: str | None = None,
+    max_dots: int = 20_000,
+) -> Path:
+    """PNG of the per-episode distance (dots) and its ``window``-episode moving average.
+
+    ``window`` defaults to ``train.moving_average_episodes`` (500, as the paper's Fig. 3);
+    at most ``max_dots`` dots are drawn (evenly thinned) to keep the file small.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run_dir = Path(run_dir)
+    cfg = load_run_config(run_dir)
+    w = cfg.train.moving_average_episodes if window is None else window
+    m = load_metrics(run_dir)
+    d = m["distance"] / 1000.0
+    ep = np.arange(d.size)
+    step = max(1, d.size // max_dots)
+    fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=110)
+    crashed = m["crashed"][::step] == 1
+    ax.plot(ep[::step][~crashed], d[::step][~crashed], ".", ms=1.5, color="0.6", label="episode")
+    ax.plot(ep[::step][crashed], d[::step][crashed], ".", ms=1.5, color="tab:red", alpha=0.5,
+            label="episode (crash)")  # fmt: skip
+    ax.plot(ep, moving_average(d, w), color="tab:blue", lw=1.6, label=f"{w}-episode mean")
+    ax.set_xlabel("episode")
+    ax.set_ylabel(f"distance per {cfg.episode.duration:g} s episode [km]")
+    ax.set_title(
+        title or f"{cfg.wind.kind} wind, budget {cfg.train.budget_decisions:.3g} decisions"
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8, markerscale=4)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out

@@ -1,0 +1,56 @@
+"""The RL configuration sections and the packaged training configurations."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+from kitetow.config import Config, ConfigError, load_config
+
+
+def _defaults() -> list[Path]:
+    root = resources.files("kitetow.config") / "defaults"
+    return sorted(Path(str(p)) for p in root.iterdir() if p.name.startswith("train_"))
+
+
+def test_packaged_training_configs_load() -> None:
+    files = _defaults()
+    assert {p.name for p in files} >= {
+        "train_quick.toml",
+        "train_constant_1e7.toml",
+        "train_lognoise.toml",
+    }
+    for p in files:
+        cfg = load_config(p)
+        assert cfg.train.budget_decisions > 0
+
+
+def test_paper_defaults() -> None:
+    c = Config()
+    assert c.sarsa.algorithm == "sarsa"
+    assert c.sarsa.q0 == 3000.0
+    assert c.sarsa.gamma == 1.0
+    assert c.train.n_envs == 1
+    assert c.reward.name == "x_velocity"
+    assert c.reward.penalty_schedule == "step"
+    assert c.reward.penalty_time == 200.0
+
+
+def test_unknown_algorithm_names_the_key() -> None:
+    with pytest.raises(
+        ConfigError, match=r"sarsa.algorithm = 'ql'.*valid: sarsa, expected_sarsa, sarsa_lambda"
+    ):
+        _parse({"sarsa": {"algorithm": "ql"}})
+
+
+def test_unknown_key_is_rejected() -> None:
+    with pytest.raises(ConfigError, match=r"train.n_env"):
+        _parse({"train": {"n_env": 2}})
+
+
+def _parse(data: dict[str, object]) -> Config:
+    from kitetow.config import parse_config
+
+    return parse_config(data)
