@@ -1,0 +1,729 @@
+"""Gymnasium environment ``kitetow/KiteTow-v0``: a kite towing a ground vehicle, one decision a step.
+
+A thin shell over the compiled kernels the trainer uses ("one physics, many shells"): a step is
+one :func:`kitetow.physics.decision.run_decision` (the paper's 0.25 s decision, 250 physics
+steps), the reward is :func:`kitetow.rl.rewards.decision_reward` plus
+:func:`kitetow.rl.rewards.crash_penalty` at a failed end, the discrete observation is
+:func:`kitetow.rl.spaces.observe_beta` / :func:`~kitetow.rl.spaces.observe_state`, and episodes
+start through :func:`kitetow.rl.episode.reset_env`. The only code of its own is the Box
+observation (continuous features of the state) and the bookkeeping of the Gymnasium API.
+
+>>> import gymnasium as gym
+>>> import kitetow  # registers the id
+>>> env = gym.make("kitetow/KiteTow-v0")
+>>> obs, info = env.reset(seed=0)
+>>> obs, reward, terminated, truncated, info = env.step(4)  # keep alpha and psi
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from kitetow._jit import njit
+from kitetow._rng import seed_states
+from kitetow.config import Config
+from kitetow.physics.decision import N_ACTIONS, reset_state, run_decision
+from kitetow.physics.integrators import get_integrator
+from kitetow.physics.layout import (
+    CRASHED,
+    N_OUT,
+    N_STATE,
+    NONFINITE,
+    O_BETA,
+    O_DX,
+    O_DY,
+    O_KZ,
+    O_MEAN_POWER,
+    O_N_STEPS,
+    O_VVX,
+    O_VVY,
+    P_DT,
+    P_N_MAX,
+    P_R,
+    RUNNING,
+    S_IALPHA,
+    S_IPSI,
+    S_KVX,
+    S_KVY,
+    S_KVZ,
+    S_KX,
+    S_KY,
+    S_KZ,
+    S_SINBETA,
+    S_T,
+    S_VVX,
+    S_VVY,
+    S_VX,
+    S_VY,
+    S_WIND_T0,
+    STATUS_NAMES,
+    TIME_LIMIT,
+)
+from kitetow.physics.params import PhysicsArrays, pack
+from kitetow.rl.episode import initial_params, reset_env_py
+from kitetow.rl.rewards import crash_penalty, decision_reward, reward_params
+from kitetow.rl.spaces import ObservationSpace, observe_beta, observe_state
+from kitetow.wind import WindSource, make_wind
+
+Obs = int | NDArray[np.float32]
+
+# ----------------------------------------------------------------------------- Box features
+F_ALPHA, F_PSI, F_BETA = 0, 1, 2
+F_KITE_HEIGHT, F_KITE_X_REL, F_KITE_Y_REL = 3, 4, 5
+F_KITE_VX, F_KITE_VY, F_KITE_VZ = 6, 7, 8
+F_VEHICLE_VX, F_VEHICLE_VY = 9, 10
+F_TIME = 11
+
+#: Continuous features of the Box observation: name -> (code, unit, description with bounds).
+#: ``R`` is the tether length, ``V`` the ``speed_bound`` argument, ``T`` the episode duration.
+BOX_FEATURES: dict[str, tuple[int, str, str]] = {
+    "alpha": (F_ALPHA, "rad", "attack angle, a value of the aero table; [alpha_min, alpha_max]"),
+    "psi": (F_PSI, "rad", "bank angle, a value of the bank grid; [psi_min, psi_max]"),
+    "beta": (F_BETA, "rad", "relative-wind angle of the last physics step; [-pi/2, pi/2]"),
+    "kite_height": (F_KITE_HEIGHT, "m", "kite height z_k; [-R, R] (tether constraint)"),
+    "kite_x_rel": (F_KITE_X_REL, "m", "kite x relative to the vehicle; [-R, R]"),
+    "kite_y_rel": (F_KITE_Y_REL, "m", "kite y relative to the vehicle; [-R, R]"),
+    "kite_vx": (F_KITE_VX, "m/s", "kite velocity x; clipped to [-V, V]"),
+    "kite_vy": (F_KITE_VY, "m/s", "kite velocity y; clipped to [-V, V]"),
+    "kite_vz": (F_KITE_VZ, "m/s", "kite velocity z; clipped to [-V, V]"),
+    "vehicle_vx": (F_VEHICLE_VX, "m/s", "vehicle velocity x; clipped to [-V, V]"),
+    "vehicle_vy": (F_VEHICLE_VY, "m/s", "vehicle velocity y; clipped to [-V, V]"),
+    "time": (F_TIME, "s", "episode time; [0, T + h] (the last decision ends at T + h)"),
+}
+#: Features of ``observation="box"`` when ``features`` is not given: the paper's triple.
+DEFAULT_FEATURES: tuple[str, ...] = ("alpha", "psi", "beta")
+
+# ----------------------------------------------------------------------------- step results
+# Entries of the float64 vector the compiled step fills (read back once per step with tolist).
+V_REWARD, V_PENALTY, V_OBS, V_TIME = 0, 1, 2, 3
+V_VX, V_VY, V_DX, V_DY, V_VVX, V_VVY = 4, 5, 6, 7, 8, 9
+V_KZ, V_BETA, V_POWER, V_ALPHA, V_PSI, V_N_STEPS = 10, 11, 12, 13, 14, 15
+N_V = 16
+
+_STATUS: tuple[str, ...] = tuple(STATUS_NAMES[k] for k in sorted(STATUS_NAMES))
+_RESET_OPTIONS = frozenset({"x0", "y0", "alpha0_deg", "psi0_deg", "wind_time_offset"})
+
+
+@njit
+def box_features(
+    s: np.ndarray,
+    beta: float,
+    alpha_tab: np.ndarray,
+    psi_tab: np.ndarray,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feat: np.ndarray,
+) -> None:
+    """Write the features ``codes`` (``F_*``) of state ``s`` into ``feat``, clipped to [low, high].
+
+    ``beta`` [rad] is the relative-wind angle of the last physics step; a non-finite value (only
+    possible when the episode ends as non-finite) is written as 0 clipped into the bounds.
+    """
+    for j in range(codes.shape[0]):
+        c = codes[j]
+        if c == F_ALPHA:
+            v = alpha_tab[int(s[S_IALPHA])]
+        elif c == F_PSI:
+            v = psi_tab[int(s[S_IPSI])]
+        elif c == F_BETA:
+            v = beta
+        elif c == F_KITE_HEIGHT:
+            v = s[S_KZ]
+        elif c == F_KITE_X_REL:
+            v = s[S_KX] - s[S_VX]
+        elif c == F_KITE_Y_REL:
+            v = s[S_KY] - s[S_VY]
+        elif c == F_KITE_VX:
+            v = s[S_KVX]
+        elif c == F_KITE_VY:
+            v = s[S_KVY]
+        elif c == F_KITE_VZ:
+            v = s[S_KVZ]
+        elif c == F_VEHICLE_VX:
+            v = s[S_VVX]
+        elif c == F_VEHICLE_VY:
+            v = s[S_VVY]
+        else:
+            v = s[S_T]
+        if not np.isfinite(v):
+            v = 0.0
+        feat[j] = min(max(v, low[j]), high[j])
+
+
+@njit
+def env_step(
+    s: np.ndarray,
+    p: np.ndarray,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    psi: np.ndarray,
+    alpha: np.ndarray,
+    action: int,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    wrng: np.ndarray,
+    out: np.ndarray,
+    rp: np.ndarray,
+    edges: np.ndarray,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feat: np.ndarray,
+    res: np.ndarray,
+) -> int:
+    """One environment step: the trainer's decision, reward, penalty and observation in one call.
+
+    Runs :func:`~kitetow.physics.decision.run_decision`, then
+    :func:`~kitetow.rl.rewards.decision_reward`, :func:`~kitetow.rl.rewards.crash_penalty` (on a
+    crash or a non-finite state) and :func:`~kitetow.rl.spaces.observe_beta`, exactly as the
+    trainer's chunk kernel does; fills ``res`` (``V_*``) and, when ``codes`` is not empty, the Box
+    features ``feat``. Returns the status code.
+    """
+    status = run_decision(s, p, cl, cd, psi, action, step, wind, wdata, wrng, out)
+    res[V_REWARD] = decision_reward(out, rp)
+    if status in (CRASHED, NONFINITE):
+        res[V_PENALTY] = crash_penalty(s[S_T], rp)
+    else:
+        res[V_PENALTY] = 0.0
+    res[V_OBS] = observe_beta(s, out[O_BETA], edges, psi.shape[0])
+    if codes.shape[0] > 0:
+        box_features(s, out[O_BETA], alpha, psi, codes, low, high, feat)
+    res[V_TIME] = s[S_T]
+    res[V_VX] = s[S_VX]
+    res[V_VY] = s[S_VY]
+    res[V_DX] = out[O_DX]
+    res[V_DY] = out[O_DY]
+    res[V_VVX] = out[O_VVX]
+    res[V_VVY] = out[O_VVY]
+    res[V_KZ] = out[O_KZ]
+    res[V_BETA] = out[O_BETA]
+    res[V_POWER] = out[O_MEAN_POWER]
+    res[V_ALPHA] = alpha[int(s[S_IALPHA])]
+    res[V_PSI] = psi[int(s[S_IPSI])]
+    res[V_N_STEPS] = out[O_N_STEPS]
+    return status
+
+
+def kernel_stream(generator: np.random.Generator) -> NDArray[np.uint64]:
+    """A fresh uint64[4] kernel stream (:mod:`kitetow._rng`) seeded from ``generator``.
+
+    Draws 128 bits of entropy from ``generator`` (the env's ``np_random``) and spawns one
+    xoshiro256** state from them with :func:`kitetow._rng.seed_states`.
+    """
+    entropy = generator.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
+    return seed_states(np.random.SeedSequence(entropy), 1)[0].copy()
+
+
+def _fast_call(fn: Callable[..., Any], args: tuple[Any, ...]) -> Callable[..., Any]:
+    """``fn`` itself, or its compiled entry point for the types of ``args`` (same results).
+
+    A numba dispatcher resolves the argument types at every call; for the dispatcher-typed
+    arguments (integrator step, wind sampler) that costs ~30 us, more than the whole decision.
+    The entry point of the compiled overload skips that lookup. ``fn`` must already have been
+    called with ``args`` (so the overload exists); if anything is not as expected (plain Python
+    under ``NUMBA_DISABLE_JIT``, another numba version) the dispatcher is used.
+    """
+    try:
+        sig = tuple(fn.typeof_pyval(a) for a in args)  # type: ignore[attr-defined]
+        entry = fn.overloads[sig].entry_point  # type: ignore[attr-defined]
+    except (AttributeError, KeyError, TypeError):
+        return fn
+    return entry if callable(entry) else fn
+
+
+class KiteTowEnv(gym.Env[Obs, np.int64]):
+    r"""A kite on a tether of length R towing a vehicle over the ground through the wind.
+
+    ## Description
+
+    The model of Orzan et al., "Optimizing Airborne Wind Energy with Reinforcement Learning"
+    (``docs/physics.md``, spec section 1): a point-mass kite with lift and drag from a table of
+    attack angles, on an inextensible tether of length R = 50 m, pulls a vehicle of mass 40 kg
+    that slides on the ground with Coulomb friction (mu = 0.4). The wind is any
+    :class:`~kitetow.wind.base.WindSource` (constant 12 m/s along +x by default; log profiles,
+    noise, or gridded turbulent flows). Every step the agent changes the attack angle alpha and
+    the bank angle psi by one grid step or keeps them; they then stay fixed for one decision
+    interval of 0.25 s (250 physics steps of 1 ms). The goal is to tow the vehicle as far as
+    possible along +x (the reward direction) without crashing the kite.
+
+    ## Action Space
+
+    ``Discrete(9)``: a = 3 (A_alpha + 1) + (A_psi + 1) with A_alpha, A_psi in {-1, 0, +1}.
+    A_alpha moves alpha by one entry of the aero table (2 deg), A_psi moves psi by one bank step
+    (3 deg); moves past the end of a grid are no-ops for that component (spec 3.2).
+
+    | Num | A_alpha | A_psi | Num | A_alpha | A_psi | Num | A_alpha | A_psi |
+    |-----|---------|-------|-----|---------|-------|-----|---------|-------|
+    | 0   | -1      | -1    | 3   | 0       | -1    | 6   | +1      | -1    |
+    | 1   | -1      | 0     | 4   | 0       | 0     | 7   | +1      | 0     |
+    | 2   | -1      | +1    | 5   | 0       | +1    | 8   | +1      | +1    |
+
+    ## Observation Space
+
+    ``observation="discrete"`` (default, the paper's): ``Discrete(792)``, the flat index
+    s = i_beta + n_beta (i_psi + n_psi i_alpha) of :mod:`kitetow.rl.spaces` with
+
+    | Index   | Observation                                                  | Values       |
+    |---------|--------------------------------------------------------------|--------------|
+    | i_alpha | attack-angle index, alpha = 6, 8, ..., 20 deg                | 0 .. 7       |
+    | i_psi   | bank-angle index, psi = -15, -12, ..., 15 deg                | 0 .. 10      |
+    | i_beta  | bin of beta = arcsin(v_rel,z / abs(v_rel)), edges -90:20:90 deg | 0 .. 8    |
+
+    (sizes follow the configuration: n_alpha x n_psi x n_beta). beta is that of the last
+    physics step of the interval; at reset beta = 0 (system at rest).
+
+    ``observation="box"``: ``Box(low, high, (n,), float32)`` of the ``features`` in order
+    (default ``("alpha", "psi", "beta")``), all finite; R = tether length, V = ``speed_bound``,
+    T = episode duration, h = physics step:
+
+    | Name        | Observation                                   | Min       | Max      | Unit |
+    |-------------|-----------------------------------------------|-----------|----------|------|
+    | alpha       | attack angle                                  | alpha_min | alpha_max| rad  |
+    | psi         | bank angle                                    | psi_min   | psi_max  | rad  |
+    | beta        | relative-wind angle, last physics step        | -pi/2     | pi/2     | rad  |
+    | kite_height | kite height z_k                               | -R        | R        | m    |
+    | kite_x_rel  | kite x - vehicle x                            | -R        | R        | m    |
+    | kite_y_rel  | kite y - vehicle y                            | -R        | R        | m    |
+    | kite_vx     | kite velocity x (clipped)                     | -V        | V        | m/s  |
+    | kite_vy     | kite velocity y (clipped)                     | -V        | V        | m/s  |
+    | kite_vz     | kite velocity z (clipped)                     | -V        | V        | m/s  |
+    | vehicle_vx  | vehicle velocity x (clipped)                  | -V        | V        | m/s  |
+    | vehicle_vy  | vehicle velocity y (clipped)                  | -V        | V        | m/s  |
+    | time        | episode time                                  | 0         | T + h    | s    |
+
+    ## Rewards
+
+    The registered reward ``config.reward.name`` (:mod:`kitetow.rl.rewards`), in metres. The
+    default, the paper's code, is
+
+    r = f(z_k) (v_v(t_end) . e) h (n + 1),  f = 0.5 if z_k(t_end) <= 10 m else 1,
+
+    with e the unit vector of the reward direction (+x), v_v the vehicle velocity at the end of
+    the interval, h = 1 ms and n the physics steps of the interval (h (n + 1) = 0.251 s for a full
+    one). At a crash (z_k <= 1 m) or a non-finite state the crash penalty is added to the last
+    reward: -1000 if the episode time t <= 200 s, else 0 (``reward.penalty_schedule = "linear"``:
+    -1000 (1 - t / 200 s) for t < 200 s). A non-finite interval reward counts as 0. ``info``
+    carries the two terms: ``reward_decision`` and ``reward_crash``.
+
+    ## Starting State
+
+    System at rest, vehicle at (x0, y0, 0) with x0 ~ U[0, 100) m and y0 ~ U[-20, 20) m, tether
+    at polar angle theta0 = 60 deg from the vertical in the x-z plane, alpha0 = 20 deg and
+    psi0 = 0 deg (``config.initial``; ``"random"`` draws them uniformly from the grids), and, if
+    the wind has one, a flow-time offset drawn uniformly in [0, ``wind.time_offset_range``).
+    The draws come from a uint64[4] kernel stream seeded from ``self.np_random`` at every reset
+    (:func:`kernel_stream`), in the trainer's order (:func:`kitetow.rl.episode.reset_env`); the
+    same stream then feeds stochastic winds during the episode. ``reset(options=...)`` overrides
+    ``x0`` [m], ``y0`` [m], ``alpha0_deg`` / ``psi0_deg`` (a grid value or ``"random"``) and
+    ``wind_time_offset`` [s].
+
+    ## Episode End
+
+    1. Termination: the kite height z_k <= ``episode.crash_height`` (1 m), ``info["status"]``
+       ``"crashed"``.
+    2. Termination: a non-finite position or velocity (numerical blow-up), status
+       ``"nonfinite"``.
+    3. Truncation: the episode duration T (350 s) is reached, status ``"time_limit"``. The time
+       limit is the kernel's, as in the trainer: a full episode has T / 0.25 s + 1 = 1401 steps,
+       the last one integrating a single physics step. No ``TimeLimit`` wrapper is registered.
+
+    Crash takes precedence over the time limit. Stepping after the end raises
+    :class:`gymnasium.error.ResetNeeded`.
+
+    ``info`` of every step: ``reward_decision``, ``reward_crash`` [m], ``status``, ``time`` [s],
+    ``vehicle_x``, ``vehicle_y`` [m], ``vehicle_dx``, ``vehicle_dy`` (displacement during the
+    step) [m], ``distance`` (x_v - x0) [m], ``vehicle_vx``, ``vehicle_vy`` [m/s], ``kite_height``
+    [m], ``beta``, ``alpha``, ``psi`` [rad], ``traction_power`` (mean T e_r,h . v_v over the step)
+    [W], ``physics_steps`` [-]. ``reset`` returns ``status``, ``time``, ``vehicle_x``,
+    ``vehicle_y``, ``x0``, ``y0``, ``distance``, ``vehicle_vx``, ``vehicle_vy``,
+    ``kite_height``, ``beta``, ``alpha``, ``psi`` and ``wind_time_offset`` [s].
+
+    ## Arguments
+
+    | Parameter   | Type                   | Default      | Description                              |
+    |-------------|------------------------|--------------|------------------------------------------|
+    | config      | Config or None         | ``Config()`` | physics, grids, reward, start (the paper's) |
+    | observation | str                    | "discrete"   | "discrete" (Discrete(792)) or "box"      |
+    | features    | sequence of str / None | None         | Box features (names above); box only     |
+    | wind        | WindSource or None     | None         | wind; default ``make_wind(config.wind)`` |
+    | duration    | float or None          | None         | episode length [s]; default ``config.episode.duration`` |
+    | speed_bound | float                  | 100.0        | V, clip bound of the Box velocities [m/s] |
+    | render_mode | str or None            | None         | None or "rgb_array" (matplotlib)         |
+
+    ``gym.make("kitetow/KiteTow-v0", observation="box", features=("alpha", "psi", "beta",
+    "kite_height"))`` passes them through.
+
+    ## Version History
+
+    * v0: initial version. Physics of spec 1 with the faithful defaults of run ``norail_final2``;
+      rewards and observation index shared with the compiled trainer; Box observation mode;
+      reward terms in ``info``.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012
+
+    def __init__(
+        self,
+        config: Config | None = None,
+        *,
+        observation: str = "discrete",
+        features: Sequence[str] | None = None,
+        wind: WindSource | None = None,
+        duration: float | None = None,
+        speed_bound: float = 100.0,
+        render_mode: str | None = None,
+    ) -> None:
+        self._config = Config() if config is None else config
+        if observation not in ("discrete", "box"):
+            raise ValueError(f"observation = {observation!r}: must be 'discrete' or 'box'")
+        if features is not None and observation != "box":
+            raise ValueError("features are only used with observation='box'")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode = {render_mode!r}: must be None or one of "
+                f"{self.metadata['render_modes']}"
+            )
+        if not (math.isfinite(speed_bound) and speed_bound > 0):
+            raise ValueError(f"speed_bound = {speed_bound}: must be finite and > 0 m/s")
+        if duration is not None and not (math.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration = {duration}: must be finite and > 0 s")
+        self.render_mode = render_mode
+        self.observation_mode = observation
+        self._wind = make_wind(self._config.wind) if wind is None else wind
+        self._phys: PhysicsArrays = pack(self._config, duration=duration)
+        self._space = ObservationSpace.from_config(self._config)
+        self._rp = reward_params(self._config)
+        self._ic = initial_params(self._config, float(self._wind.time_offset_range))
+        self.duration = float(self._phys.p[P_N_MAX] * self._phys.p[P_DT])
+        dt_dec = self._config.control.decision_interval
+        #: Steps of a full episode (T / dt_dec + 1; the last one integrates one physics step).
+        self.max_decisions = math.floor(self.duration / dt_dec + 1e-9) + 1
+        self.metadata = {**self.metadata, "render_fps": 1.0 / dt_dec}
+
+        self.speed_bound = float(speed_bound)
+        self.action_space = spaces.Discrete(N_ACTIONS)
+        self._discrete = observation == "discrete"
+        if self._discrete:
+            self.features: tuple[str, ...] = ()
+            self._low = np.zeros(0)
+            self._high = np.zeros(0)
+            self.observation_space: spaces.Space[Any] = spaces.Discrete(self._space.n_states)
+        else:
+            self.features = tuple(DEFAULT_FEATURES if features is None else features)
+            self._low, self._high = self._feature_bounds(self.features, self.speed_bound)
+            self.observation_space = spaces.Box(
+                self._low.astype(np.float32), self._high.astype(np.float32), dtype=np.float32
+            )
+        self._codes = np.asarray([BOX_FEATURES[f][0] for f in self.features], dtype=np.int64)
+
+        self._s = np.zeros(N_STATE)
+        self._out = np.zeros(N_OUT)
+        self._res = np.zeros(N_V)
+        self._feat = np.zeros(len(self.features))
+        self._wrng = seed_states(0, 1)[0].copy()
+        self._wdata = tuple(self._wind.data)
+        self._x0 = 0.0
+        self._y0 = 0.0
+        self._needs_reset = True
+        self._fig: Any = None
+        self._artists: dict[str, Any] = {}
+        self._bind_kernels()
+
+    # ------------------------------------------------------------------ construction helpers
+    def _feature_bounds(
+        self, features: Sequence[str], speed_bound: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(low, high) of the Box features [SI units]; ``ValueError`` for an unknown name."""
+        unknown = [f for f in features if f not in BOX_FEATURES]
+        if unknown or not features:
+            raise ValueError(
+                f"features = {list(features)}: need at least one of {', '.join(BOX_FEATURES)}"
+                + (f" (unknown: {unknown})" if unknown else "")
+            )
+        if len(set(features)) != len(features):
+            raise ValueError(f"features = {list(features)}: each feature at most once")
+        ph = self._phys
+        r = float(ph.p[P_R])
+        t_end = float((ph.p[P_N_MAX] + 1.0) * ph.p[P_DT])
+        table = {
+            "alpha": (float(ph.alpha.min()), float(ph.alpha.max())),
+            "psi": (float(ph.psi.min()), float(ph.psi.max())),
+            "beta": (-0.5 * math.pi, 0.5 * math.pi),
+            "kite_height": (-r, r),
+            "kite_x_rel": (-r, r),
+            "kite_y_rel": (-r, r),
+            "time": (0.0, t_end),
+        }
+        lo = np.array([table.get(f, (-speed_bound, speed_bound))[0] for f in features])
+        hi = np.array([table.get(f, (-speed_bound, speed_bound))[1] for f in features])
+        # the float32 space must contain the float32 cast of every clipped float64 value
+        return lo.astype(np.float32).astype(np.float64), hi.astype(np.float32).astype(np.float64)
+
+    def _step_args(self, s: np.ndarray, out: np.ndarray, wrng: np.ndarray) -> tuple[Any, ...]:
+        ph = self._phys
+        return (
+            s, ph.p, ph.cl, ph.cd, ph.psi, ph.alpha, 4, self._integrator, self._wind.kernel,
+            self._wdata, wrng, out, self._rp, self._space.beta_edges, self._codes, self._low,
+            self._high, self._feat, self._res,
+        )  # fmt: skip
+
+    def _bind_kernels(self) -> None:
+        """Look up the compiled functions (after construction and after unpickling)."""
+        self._integrator = get_integrator(self._config.integrator.scheme)
+        # Compile (or load from the cache) and warm up on scratch arrays, then take the fast
+        # entry point for exactly these argument types.
+        s = np.zeros(N_STATE)
+        reset_state(s, self._phys.p, 0.0, 0.0, self._config.initial.theta0_rad, 0.0, 0, 0, 0.0)
+        scratch = self._step_args(s, np.zeros(N_OUT), seed_states(0, 1)[0].copy())
+        env_step(*scratch)
+        self._step_call = _fast_call(env_step, scratch)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for key in ("_integrator", "_step_call", "_fig", "_artists"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._fig = None
+        self._artists = {}
+        self._bind_kernels()
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def config(self) -> Config:
+        """The configuration the environment was built from."""
+        return self._config
+
+    @property
+    def wind(self) -> WindSource:
+        """The wind source."""
+        return self._wind
+
+    @property
+    def physics(self) -> PhysicsArrays:
+        """The packed kernel arrays (parameters, aero table, grids)."""
+        return self._phys
+
+    @property
+    def discretisation(self) -> ObservationSpace:
+        """Sizes and beta edges of the paper's discrete observation (:mod:`kitetow.rl.spaces`)."""
+        return self._space
+
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """A copy of the physics state vector (``S_*`` of :mod:`kitetow.physics.layout`)."""
+        return self._s.copy()
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def _observation_after_reset(self) -> Obs:
+        s = self._s
+        if self._discrete:
+            return int(observe_state(s, self._space.beta_edges, self._space.n_psi))
+        beta = math.asin(min(1.0, max(-1.0, float(s[S_SINBETA]))))
+        box_features(
+            s, beta, self._phys.alpha, self._phys.psi, self._codes, self._low, self._high,
+            self._feat,
+        )  # fmt: skip
+        return self._feat.astype(np.float32)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Obs, dict[str, Any]]:
+        """Start an episode; see the class docstring (Starting State) for ``options``."""
+        super().reset(seed=seed)
+        opts = dict(options or {})
+        unknown = set(opts) - _RESET_OPTIONS
+        if unknown:
+            raise ValueError(
+                f"unknown reset options {sorted(unknown)}; valid: {sorted(_RESET_OPTIONS)}"
+            )
+        ic = self._ic
+        if "alpha0_deg" in opts or "psi0_deg" in opts:
+            ic = initial_params(
+                self._config,
+                float(self._wind.time_offset_range),
+                opts.get("alpha0_deg"),
+                opts.get("psi0_deg"),
+            )
+        ph = self._phys
+        s = self._s
+        self._wrng[:] = kernel_stream(self.np_random)
+        x0, y0 = reset_env_py(s, ph.p, ic, self._wrng, ph.n_alpha, ph.n_psi)
+        if {"x0", "y0", "wind_time_offset"} & opts.keys():
+            x0 = _finite_option(opts, "x0", x0)
+            y0 = _finite_option(opts, "y0", y0)
+            t0 = _finite_option(opts, "wind_time_offset", float(s[S_WIND_T0]))
+            if t0 < 0:
+                raise ValueError(f"reset option wind_time_offset = {t0}: must be >= 0 s")
+            ini = self._config.initial
+            reset_state(
+                s, ph.p, x0, y0, ini.theta0_rad, ini.phi0_rad, int(s[S_IALPHA]),
+                int(s[S_IPSI]), t0,
+            )  # fmt: skip
+        self._x0 = float(x0)
+        self._y0 = float(y0)
+        self._needs_reset = False
+        obs = self._observation_after_reset()
+        info = {
+            "status": "running",
+            "time": 0.0,
+            "vehicle_x": self._x0,
+            "vehicle_y": self._y0,
+            "x0": self._x0,
+            "y0": self._y0,
+            "distance": 0.0,
+            "vehicle_vx": float(s[S_VVX]),
+            "vehicle_vy": float(s[S_VVY]),
+            "kite_height": float(s[S_KZ]),
+            "beta": 0.0,
+            "alpha": float(ph.alpha[int(s[S_IALPHA])]),
+            "psi": float(ph.psi[int(s[S_IPSI])]),
+            "wind_time_offset": float(s[S_WIND_T0]),
+        }
+        return obs, info
+
+    def step(self, action: int | np.integer[Any]) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
+        """Apply ``action`` (0..8) and integrate one decision interval (0.25 s)."""
+        if self._needs_reset:
+            raise gym.error.ResetNeeded(
+                "call reset() before step() (the episode has not started or has ended)"
+            )
+        a = operator.index(action)
+        if not 0 <= a < N_ACTIONS:
+            raise ValueError(f"action = {action!r}: must be an integer in [0, {N_ACTIONS})")
+        status = self._step_call(
+            self._s, self._phys.p, self._phys.cl, self._phys.cd, self._phys.psi,
+            self._phys.alpha, a, self._integrator, self._wind.kernel, self._wdata, self._wrng,
+            self._out, self._rp, self._space.beta_edges, self._codes, self._low, self._high,
+            self._feat, self._res,
+        )  # fmt: skip
+        v = self._res.tolist()
+        terminated = status in (CRASHED, NONFINITE)
+        truncated = status == TIME_LIMIT
+        if status != RUNNING:
+            self._needs_reset = True
+        obs: Obs = int(v[V_OBS]) if self._discrete else self._feat.astype(np.float32)
+        info = {
+            "reward_decision": v[V_REWARD],
+            "reward_crash": v[V_PENALTY],
+            "status": _STATUS[status],
+            "time": v[V_TIME],
+            "vehicle_x": v[V_VX],
+            "vehicle_y": v[V_VY],
+            "vehicle_dx": v[V_DX],
+            "vehicle_dy": v[V_DY],
+            "distance": v[V_VX] - self._x0,
+            "vehicle_vx": v[V_VVX],
+            "vehicle_vy": v[V_VVY],
+            "kite_height": v[V_KZ],
+            "beta": v[V_BETA],
+            "alpha": v[V_ALPHA],
+            "psi": v[V_PSI],
+            "traction_power": v[V_POWER],
+            "physics_steps": int(v[V_N_STEPS]),
+        }
+        return obs, v[V_REWARD] + v[V_PENALTY], terminated, truncated, info
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> NDArray[np.uint8] | None:
+        """An RGB frame (H, W, 3) of the side (x-z) and top (x-y) views, or None without a mode."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; create the env with "
+                'render_mode="rgb_array" (e.g. gym.make("kitetow/KiteTow-v0", '
+                'render_mode="rgb_array"))'
+            )
+            return None
+        try:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+        except ImportError as err:  # pragma: no cover - matplotlib is a core dependency
+            raise gym.error.DependencyNotInstalled(
+                'matplotlib is not installed, run `pip install "matplotlib>=3.8"`'
+            ) from err
+        r = float(self._phys.p[P_R])
+        if self._fig is None:
+            fig = Figure(figsize=(8.0, 3.2), dpi=80)
+            FigureCanvasAgg(fig)
+            ax_side, ax_top = fig.subplots(1, 2)
+            for ax, ylabel in ((ax_side, "z [m]"), (ax_top, "y [m]")):
+                ax.set_xlabel("x [m]")
+                ax.set_ylabel(ylabel)
+                ax.set_aspect("equal")
+            ax_side.axhline(0.0, color="0.4", lw=1.0)
+            self._artists = {
+                "ax_side": ax_side,
+                "ax_top": ax_top,
+                "tether_side": ax_side.plot([], [], color="0.3", lw=1.0)[0],
+                "tether_top": ax_top.plot([], [], color="0.3", lw=1.0)[0],
+                "vehicle_side": ax_side.plot([], [], "s", color="tab:blue", ms=8)[0],
+                "vehicle_top": ax_top.plot([], [], "s", color="tab:blue", ms=8)[0],
+                "kite_side": ax_side.plot([], [], "^", color="tab:red", ms=9)[0],
+                "kite_top": ax_top.plot([], [], "^", color="tab:red", ms=9)[0],
+                "title": fig.suptitle(""),
+            }
+            fig.tight_layout()
+            self._fig = fig
+        s = self._s
+        kx, ky, kz = float(s[S_KX]), float(s[S_KY]), float(s[S_KZ])
+        vx, vy = float(s[S_VX]), float(s[S_VY])
+        art = self._artists
+        art["tether_side"].set_data([vx, kx], [0.0, kz])
+        art["tether_top"].set_data([vx, kx], [vy, ky])
+        art["vehicle_side"].set_data([vx], [0.0])
+        art["vehicle_top"].set_data([vx], [vy])
+        art["kite_side"].set_data([kx], [kz])
+        art["kite_top"].set_data([kx], [ky])
+        art["ax_side"].set_xlim(vx - 1.2 * r, vx + 1.2 * r)
+        art["ax_side"].set_ylim(-0.1 * r, 1.1 * r)
+        art["ax_top"].set_xlim(vx - 1.2 * r, vx + 1.2 * r)
+        art["ax_top"].set_ylim(vy - 1.2 * r, vy + 1.2 * r)
+        alpha_deg = math.degrees(float(self._phys.alpha[int(s[S_IALPHA])]))
+        psi_deg = math.degrees(float(self._phys.psi[int(s[S_IPSI])]))
+        art["title"].set_text(
+            f"t = {float(s[S_T]):.2f} s   x_v - x0 = {vx - self._x0:.1f} m   "
+            f"alpha = {alpha_deg:.0f} deg   psi = {psi_deg:.0f} deg"
+        )
+        canvas = self._fig.canvas
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self) -> None:
+        """Release the render figure."""
+        self._fig = None
+        self._artists = {}
+
+
+def _finite_option(opts: dict[str, Any], key: str, default: float) -> float:
+    """``opts[key]`` as a finite float (``default`` when absent); ``ValueError`` otherwise."""
+    if key not in opts:
+        return default
+    try:
+        value = float(opts[key])
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"reset option {key} = {opts[key]!r}: must be a number") from err
+    if not math.isfinite(value):
+        raise ValueError(f"reset option {key} = {value}: must be finite")
+    return value
+
+
+__all__ = [
+    "BOX_FEATURES",
+    "DEFAULT_FEATURES",
+    "KiteTowEnv",
+    "box_features",
+    "env_step",
+    "kernel_stream",
+]
