@@ -9,6 +9,6 @@ export MPLBACKEND=Agg
 echo "[check] ruff check";         ruff check src tests benchmarks
 echo "[check] ruff format --check"; ruff format --check src tests benchmarks
 echo "[check] mypy";               mypy
-echo "[check] import contracts";   lint-imports
+echo "[check] import contracts";   PYTHONPATH=src lint-imports
 echo "[check] pytest"
 pytest --cov=kitetow --cov-report=term "$@"

@@ -62,7 +62,7 @@ def uniform(s: NDArray[np.uint64]) -> float:
 @njit_inline
 def integer(s: NDArray[np.uint64], n: int) -> int:
     """A uniform integer on [0, n) (n <= 2**32; the modulo bias is below 2**-32)."""
-    return np.int64((next_u64(s) >> np.uint64(32)) % np.uint64(n))  # int64, not uint64
+    return int(np.int64((next_u64(s) >> np.uint64(32)) % np.uint64(n)))  # int64 in kernels
 
 
 @njit_inline
