@@ -43,6 +43,8 @@ from kitetow.config.wind import (
     LinearWindConfig,
     LogNoiseWindConfig,
     LogWindConfig,
+    SyntheticParams,
+    SyntheticWindConfig,
     WindConfig,
 )
 
@@ -65,6 +67,8 @@ __all__ = [
     "ObservationConfig",
     "RewardConfig",
     "SarsaConfig",
+    "SyntheticParams",
+    "SyntheticWindConfig",
     "TetherConfig",
     "TrainConfig",
     "VehicleConfig",

@@ -32,7 +32,15 @@ def _gridded_factory(cfg: Any) -> WindSource:
     return source
 
 
+def _synthetic_factory(cfg: Any) -> WindSource:
+    # Imported on first use: generation needs the optional hipersim package.
+    synthetic = importlib.import_module("kitetow.wind.synthetic")
+    source: WindSource = synthetic.SyntheticWind.from_config(cfg)
+    return source
+
+
 register_wind("gridded", _gridded_factory)
+register_wind("synthetic", _synthetic_factory)
 
 
 def make_wind(cfg: Any) -> WindSource:
