@@ -1,6 +1,9 @@
 """One place for the numba compilation flags of every kernel in the package.
 
-``fastmath`` is deliberately limited: ``nnan``/``ninf`` would let LLVM delete the NaN checks
+``fastmath`` is off. ``contract`` (FMA fusion) and ``arcp`` let LLVM round differently in different
+compilation contexts: the same trainer step inlined into two specialisations (e.g. from a
+checkpoint in a fresh process) then differed in the last bit, which broke the bit-exact
+resume test in CI. ``nnan``/``ninf`` would also let LLVM delete the NaN checks
 that turn a numerical blow-up into a status code, and ``reassoc`` would make results depend on
 vectorisation choices. ``contract`` (fused multiply-add) and ``arcp`` (reciprocal) are safe for
 reproducibility on one machine and measurably faster.
@@ -23,7 +26,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 JIT_FLAGS: dict[str, Any] = {
     "cache": True,
     "nogil": True,
-    "fastmath": {"contract", "arcp"},
+    "fastmath": False,
     "error_model": "numpy",
 }
 
