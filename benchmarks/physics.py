@@ -5,7 +5,9 @@
 Paper fidelity: 1 ms semi-implicit Euler, 0.25 s decisions (250 steps), the action drawn at
 random every decision (so controls change as in training), constant 12 m/s wind, episodes of
 350 s restarted after a crash. The driver loop is compiled, so the figure is the kernel's cost
-(no per-decision Python). The best of ``--repeats`` runs is reported (the machine may be shared).
+(no per-decision Python). Rates are per CPU second of the process (``time.process_time``), the
+best of ``--repeats`` runs (the machine may be shared). ``steps_per_s_batch`` is the SIMD batch
+kernel (``BATCH_LANES`` environments per call, one core): environment-steps per CPU second.
 Reference: the original C++ code does 5.8e6 steps/s per core on this kind of machine.
 """
 
@@ -26,6 +28,7 @@ from kitetow._rng import integer, seed_states, uniform
 from kitetow.config import Config, parse_config
 from kitetow.physics import layout as L
 from kitetow.physics import pack, reset_state, run_decision
+from kitetow.physics.decision import BATCH_LANES, batch_wind_data, run_decision_batch
 from kitetow.physics.integrators import get_integrator
 from kitetow.wind import ConstantWind, LogNoiseWind, WindSource
 
@@ -47,6 +50,48 @@ def random_decisions(s, p, cl, cd, psi, step, wind, wdata, rng, n_decisions):
     return total
 
 
+@numba.njit(cache=True)
+def random_decisions_batch(env, p, cl, cd, psi, step, wind, wdata, rng, n_rounds, outs, status):
+    """``n_rounds`` random decisions of every environment of ``env`` through the batch kernel."""
+    n_env = env.shape[0]
+    rows = np.arange(n_env)
+    acts = np.zeros(n_env, dtype=np.int64)
+    total = 0
+    for _ in range(n_rounds):
+        for k in range(n_env):
+            acts[k] = integer(rng, 9)
+        run_decision_batch(env, rows, p, cl, cd, psi, acts, step, wind, wdata, rng, outs, status)
+        for k in range(n_env):
+            total += int(outs[k, L.O_N_STEPS])
+            if status[k] != L.RUNNING:
+                x0 = 100.0 * uniform(rng)
+                y0 = -20.0 + 40.0 * uniform(rng)
+                reset_state(env[k], p, x0, y0, np.pi / 3, 0.0, 7, 5, 0.0)
+    return total
+
+
+def measure_batch(config: Config, wind: WindSource, n_decisions: int, repeats: int) -> float:
+    """Best-of-``repeats`` environment-steps per CPU second of the batch kernel."""
+    pa = pack(config)
+    step = get_integrator(config.integrator.scheme)
+    env = np.zeros((BATCH_LANES, L.N_STATE))
+    for k in range(BATCH_LANES):
+        reset_state(env[k], pa.p, 50.0, 0.0, np.pi / 3, 0.0, 7, 5, 0.0)
+    rng = seed_states(config.seed, 1)[0]
+    outs = np.zeros((BATCH_LANES, L.N_OUT))
+    status = np.zeros(BATCH_LANES, dtype=np.int64)
+    wdata = batch_wind_data(wind.data)
+    args = (pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wdata, rng)
+    random_decisions_batch(env, *args, 2, outs, status)
+    rounds = max(1, n_decisions // BATCH_LANES)
+    best = 0.0
+    for _ in range(repeats):
+        t0 = time.process_time()
+        n = random_decisions_batch(env, *args, rounds, outs, status)
+        best = max(best, n / (time.process_time() - t0))
+    return best
+
+
 def measure(config: Config, wind: WindSource, n_decisions: int, repeats: int) -> dict[str, float]:
     """Best-of-``repeats`` physics steps per second, and the first-call (compile) time."""
     pa = pack(config)
@@ -59,11 +104,11 @@ def measure(config: Config, wind: WindSource, n_decisions: int, repeats: int) ->
     compile_s = time.perf_counter() - t0
     best = 0.0
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         n = random_decisions(
             s, pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wind.data, rng, n_decisions
         )
-        best = max(best, n / (time.perf_counter() - t0))
+        best = max(best, n / (time.process_time() - t0))
     return {"steps_per_s": best, "first_call_s": compile_s}
 
 
@@ -89,6 +134,9 @@ def main() -> None:
     results["steps_per_s_rk4"] = measure(rk4, const, args.decisions // 4, args.repeats)[
         "steps_per_s"
     ]
+    results["steps_per_s_batch"] = measure_batch(base, const, args.decisions, args.repeats)
+    results["ns_per_step_batch"] = 1e9 / results["steps_per_s_batch"]
+    results["batch_lanes"] = BATCH_LANES
     results["decisions_per_s"] = results["steps_per_s"] / 250.0
     results["speedup_vs_original_cpp"] = results["steps_per_s"] / ORIGINAL_CPP_STEPS_PER_S
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

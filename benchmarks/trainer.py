@@ -4,7 +4,8 @@ Trains on the paper's problem (350 s episodes, 792 states, 1 ms semi-implicit Eu
 constant wind) and prints one JSON line:
 
 * ``decisions_per_s``: batch mode over all cores (``train.n_envs`` = ``--n-envs``, default
-  8 per thread), wall clock, best of the repeats;
+  ``BATCH_LANES`` = 16 per thread: one SIMD chunk per thread), wall clock, best of the repeats;
+* ``cpu_decisions_per_s_1thread_batch``: the same batch mode on one thread, per CPU second;
 * ``decisions_per_s_1thread``: the paper's algorithm (one environment) on one thread, from the
   CPU time of that thread (robust to other processes on a shared machine); ``..._wall`` is the
   same run by the wall clock;
@@ -43,6 +44,7 @@ from kitetow._jit import njit
 from kitetow._rng import integer, seed_states
 from kitetow.config import Config
 from kitetow.physics import get_integrator, pack, reset_state, run_decision
+from kitetow.physics.decision import BATCH_LANES
 from kitetow.physics.layout import N_OUT, N_STATE, RUNNING
 from kitetow.rl.trainer import Trainer
 from kitetow.wind import ConstantWind
@@ -157,12 +159,13 @@ def main() -> None:
     ap.add_argument("--n-envs", type=int, default=None, help="environments of the all-core run")
     args = ap.parse_args()
     n_threads = numba.config.NUMBA_NUM_THREADS
-    n_envs = args.n_envs if args.n_envs is not None else 8 * n_threads
+    n_envs = args.n_envs if args.n_envs is not None else BATCH_LANES * n_threads
     decisions = 5_000 if args.quick else 100_000
     repeats = 1 if args.quick else 3
 
     one = trainer_rate(1, 1, decisions, repeats)
     allc = trainer_rate(n_envs, n_threads, decisions, repeats)
+    batch1 = trainer_rate(BATCH_LANES, 1, decisions, repeats)
     phys = physics_rate(decisions, repeats)
     env_sps, env_note = env_rate(2_000 if args.quick else 20_000)
     rate = allc["wall"]
@@ -172,6 +175,7 @@ def main() -> None:
         "decisions_per_s_1thread": one["thread_cpu"],
         "decisions_per_s_1thread_wall": one["wall"],
         "cpu_decisions_per_s": allc["process_cpu"],
+        "cpu_decisions_per_s_1thread_batch": batch1["process_cpu"],
         "physics_only_decisions_per_s_1thread": phys,
         "physics_fraction": one["thread_cpu"] / phys if phys > 0 else None,
         "env_steps_per_s": env_sps,

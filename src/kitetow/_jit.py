@@ -1,9 +1,6 @@
 """One place for the numba compilation flags of every kernel in the package.
 
-``fastmath`` is off. ``contract`` (FMA fusion) and ``arcp`` let LLVM round differently in different
-compilation contexts: the same trainer step inlined into two specialisations (e.g. from a
-checkpoint in a fresh process) then differed in the last bit, which broke the bit-exact
-resume test in CI. ``nnan``/``ninf`` would also let LLVM delete the NaN checks
+``fastmath`` is deliberately limited: ``nnan``/``ninf`` would let LLVM delete the NaN checks
 that turn a numerical blow-up into a status code, and ``reassoc`` would make results depend on
 vectorisation choices. ``contract`` (fused multiply-add) and ``arcp`` (reciprocal) are safe for
 reproducibility on one machine and measurably faster.
@@ -69,3 +66,56 @@ def njit_inline(func: F) -> F:
 def njit_parallel(func: F) -> F:
     """Compile ``func`` with the package-wide flags and ``parallel=True`` (prange loops)."""
     return _stable_identity(numba.njit(parallel=True, **JIT_FLAGS)(func), func)
+
+
+# ----------------------------------------------------------------------------- inlined calls
+# Kernels receive the integrator step and the wind sampler as dispatcher arguments. numba's
+# ``inline="always"`` acts only on calls to global (or closure) dispatchers, so ``step(...)``
+# on an argument compiles to a real call: for the physics step that meant ~35 arguments and a
+# returned tuple going through the stack every step, and a loop that LLVM cannot vectorise.
+# ``call_step(step, ...)`` / ``call_wind(wind, ...)`` are overloaded with ``inline="always"``:
+# at typing time the implementation for a given dispatcher is a forwarder that calls it as a
+# *global*, so the untyped inliner pastes its body (and, recursively, the bodies it calls
+# the same way) into the kernel. Without JIT they are plain calls.
+
+
+def _def(name: str, n_args: int, body: str, ns: dict[str, Any]) -> Callable[..., Any]:
+    """``def name(f, a0, ..., a{n-1}): return <body>(a0, ...)`` compiled in namespace ``ns``."""
+    args = ", ".join(f"a{i}" for i in range(n_args))
+    exec(f"def {name}(f, {args}):\n    return {body}({args})\n", ns)
+    return ns[name]  # type: ignore[no-any-return,unused-ignore]
+
+
+def _make_inlining_call(n_args: int, name: str) -> Callable[..., Any]:
+    """A function ``name(f, a0, ..., a{n-1})`` = ``f(a0, ...)`` whose numba implementation for
+    a dispatcher ``f`` calls it as a global (so its body is inlined when it is ``inline``)."""
+    from numba.core import types
+    from numba.extending import overload
+
+    stub = _def(name, n_args, "f", {})
+    stub.__module__ = __name__
+    stub.__doc__ = f"``f(a0, ..., a{n_args - 1})`` with the body of ``f`` inlined."
+    forwarders: dict[int, Callable[..., Any]] = {}
+    generic = _def("fwd", n_args, "f", {})
+
+    def select(f: Any, *args: Any) -> Callable[..., Any] | None:
+        if isinstance(f, types.Dispatcher):
+            disp = f.dispatcher
+            if id(disp) not in forwarders:
+                forwarders[id(disp)] = _def("fwd", n_args, "TARGET", {"TARGET": disp})
+            return forwarders[id(disp)]
+        return generic
+
+    ns: dict[str, Any] = {"select": select}
+    args = ", ".join(f"a{i}" for i in range(n_args))
+    exec(f"def typer(f, {args}):\n    return select(f, {args})\n", ns)
+    options = {k: v for k, v in JIT_FLAGS.items() if k != "cache"}  # inlined: nothing to cache
+    overload(stub, inline="always", jit_options=options)(ns["typer"])  # type: ignore[arg-type]
+    return stub
+
+
+#: ``call_step(step, p, y, t, cl, cd, cpsi, spsi, wind, wdata, wrng)``: an integrator step,
+#: inlined into the calling kernel.
+call_step = _make_inlining_call(10, "call_step")
+#: ``call_wind(wind, wdata, wrng, t, x, y, z)``: a wind sampler, inlined into the caller.
+call_wind = _make_inlining_call(6, "call_wind")

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from kitetow._jit import njit
+from kitetow._jit import call_step, njit
 from kitetow.physics.layout import (
     CRASHED,
     NONFINITE,
@@ -134,6 +134,76 @@ def store(s: np.ndarray, y: Any, aux: Any, n_step: int, h: float) -> None:
 
 
 @njit
+def param_tuple(p: np.ndarray) -> Any:
+    """The parameter vector as a tuple (register values in the batch kernel: no loads that
+    could alias its scratch stores, so nothing blocks vectorisation)."""
+    return (
+        p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8],
+        p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17],
+    )  # fmt: skip
+
+
+@njit
+def load_aux(s: np.ndarray) -> Any:
+    """The step diagnostics stored in ``s``, as the ``aux`` tuple of the integrators."""
+    return (
+        s[S_AKX], s[S_AKY], s[S_AKZ], s[S_AVX], s[S_AVY], s[S_TENSION],
+        s[S_HELD] != 0.0, False, s[S_SINBETA],
+    )  # fmt: skip
+
+
+@njit
+def finish_interval(
+    s: np.ndarray,
+    p: np.ndarray,
+    y: Any,
+    aux: Any,
+    n_done: int,
+    crashed: bool,
+    work: float,
+    n_fallback: float,
+    x_start: float,
+    y_start: float,
+    out: np.ndarray,
+) -> int:
+    """Store the end of an interval of ``n_done`` steps into ``s`` and ``out``; the status.
+
+    Shared by :func:`integrate_interval` and :func:`integrate_interval_batch`.
+    """
+    h = p[P_DT]
+    n = int(s[S_STEP]) + n_done
+    status = RUNNING
+    if crashed:
+        status = CRASHED
+    elif n_done > 0 and n >= int(p[P_N_MAX]) + 1:
+        status = TIME_LIMIT
+    store(s, y, aux, n, h)
+    s[S_N_FALLBACK] += n_fallback
+    s[S_WORK] += work * h
+    if not is_finite_state(s):
+        status = NONFINITE
+    out[O_N_STEPS] = n_done
+    out[O_DX] = y[6] - x_start
+    out[O_DY] = y[7] - y_start
+    out[O_VVX] = y[8]
+    out[O_VVY] = y[9]
+    out[O_KZ] = y[2]
+    out[O_BETA] = np.arcsin(min(1.0, max(-1.0, aux[8])))
+    out[O_T] = s[S_T]
+    out[O_MEAN_POWER] = work / n_done if n_done > 0 else 0.0
+    return status
+
+
+@njit
+def steps_allowed(s: np.ndarray, p: np.ndarray, n_steps: int) -> int:
+    """Steps an interval of ``n_steps`` may take before the time limit (at least 1 if
+    ``n_steps`` >= 1: the limit is checked after a step, as the original code)."""
+    if n_steps <= 0:
+        return 0
+    return max(1, min(n_steps, int(p[P_N_MAX]) + 1 - int(s[S_STEP])))
+
+
+@njit
 def integrate_interval(
     s: np.ndarray,
     p: np.ndarray,
@@ -152,62 +222,44 @@ def integrate_interval(
     Writes the interval's diagnostics into ``out`` (``O_*`` indices) and returns the status.
     The time limit fires once the episode has done ``N_MAX + 1`` steps, so a full episode has
     T/dt_dec + 1 decisions, the last of one physics step (as the original code, spec 3.4).
+
+    The loop carries only the kinematic tuple, the work, the fallback count and the clock: the
+    step's diagnostics ``aux`` are needed only after the last step, and the loop is written
+    with its exits after the step so that they are not loop-carried (fewer registers, no
+    spills); the time limit is folded into the trip count.
     """
     cpsi = np.cos(psi)
     spsi = np.sin(psi)
     h = p[P_DT]
     inv_r = p[P_INV_R]
     z_crash = p[P_Z_CRASH]
-    n_last = int(p[P_N_MAX]) + 1
     t0 = s[S_WIND_T0]
-    n = int(s[S_STEP])
     y = load_y(s)
     x_start = y[6]
     y_start = y[7]
+    n_run = steps_allowed(s, p, n_steps)
+    pt = param_tuple(p)  # parameters as values: no reference counting of p inside the loop
     work = 0.0
-    n_fallback = 0
-    status = RUNNING
+    n_fallback = 0.0
     n_done = 0
-    aux = (
-        s[S_AKX],
-        s[S_AKY],
-        s[S_AKZ],
-        s[S_AVX],
-        s[S_AVY],
-        s[S_TENSION],
-        s[S_HELD] != 0.0,
-        False,
-        s[S_SINBETA],
-    )
-    for _ in range(n_steps):
-        y, aux = step(p, y, t0 + n * h, cl, cd, cpsi, spsi, wind, wdata, wrng)
-        n += 1
-        n_done += 1
-        # traction power T e_r,h . v_v, with the step's tension and the new vehicle velocity
-        work += aux[5] * inv_r * ((y[0] - y[6]) * y[8] + (y[1] - y[7]) * y[9])
-        if aux[7]:
-            n_fallback += 1
-        if y[2] <= z_crash:
-            status = CRASHED
-            break
-        if n >= n_last:
-            status = TIME_LIMIT
-            break
-    store(s, y, aux, n, h)
-    s[S_N_FALLBACK] += n_fallback
-    s[S_WORK] += work * h
-    if not is_finite_state(s):
-        status = NONFINITE
-    out[O_N_STEPS] = n_done
-    out[O_DX] = y[6] - x_start
-    out[O_DY] = y[7] - y_start
-    out[O_VVX] = y[8]
-    out[O_VVY] = y[9]
-    out[O_KZ] = y[2]
-    out[O_BETA] = np.arcsin(min(1.0, max(-1.0, aux[8])))
-    out[O_T] = s[S_T]
-    out[O_MEAN_POWER] = work / n_done if n_done > 0 else 0.0
-    return status
+    crashed = False
+    if n_run == 0:
+        aux = load_aux(s)
+    else:
+        nf = s[S_STEP]  # the step count as a float (exact): t = t0 + n h as before
+        while True:
+            y, aux = call_step(step, pt, y, t0 + nf * h, cl, cd, cpsi, spsi, wind, wdata, wrng)
+            nf += 1.0
+            n_done += 1
+            # traction power T e_r,h . v_v, with the step's tension and the new vehicle velocity
+            work += aux[5] * inv_r * ((y[0] - y[6]) * y[8] + (y[1] - y[7]) * y[9])
+            n_fallback += 1.0 if aux[7] else 0.0
+            if y[2] <= z_crash:
+                crashed = True
+                break
+            if n_done >= n_run:
+                break
+    return finish_interval(s, p, y, aux, n_done, crashed, work, n_fallback, x_start, y_start, out)
 
 
 @njit
@@ -247,6 +299,220 @@ def run_decision(
     )
 
 
+# ----------------------------------------------------------------------------- batch (SIMD)
+#: Environments advanced together by :func:`integrate_interval_batch` (the SIMD lanes; LLVM
+#: splits them into vectors of its preferred width, 4 doubles in a ymm register here).
+BATCH_LANES = 16
+
+# Rows of the batch kernel's structure-of-arrays scratch (one column per lane).
+_R_Y = 0  # 10 rows: the kinematic tuple y
+_R_AUX = 10  # 8 rows: akx, aky, akz, avx, avy, tension, held, sin_beta of the lane's last step
+_R_WORK = 18  # sum of the traction power over the interval's steps
+_R_NFB = 19  # steps with the tension fallback
+_R_DONE = 20  # steps done
+_R_LIM = 21  # steps allowed (-1 after a crash)
+_R_CRASH = 22  # 1 after a crash
+_R_CL, _R_CD, _R_CPSI, _R_SPSI = 23, 24, 25, 26  # controls of the interval
+_R_T0, _R_NF = 27, 28  # flow-time offset and step count at the start (t = t0 + (n + i) h)
+_N_ROWS = 29
+
+
+@njit
+def integrate_interval_batch(
+    env_s: np.ndarray,
+    rows: np.ndarray,
+    p: np.ndarray,
+    cls: np.ndarray,
+    cds: np.ndarray,
+    psis: np.ndarray,
+    n_steps: int,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    wrng: np.ndarray,
+    outs: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """:func:`integrate_interval` for up to :data:`BATCH_LANES` environments at once (SIMD).
+
+    Environment ``rows[k]`` (a row of ``env_s``, ``outs`` and ``status``) gets the controls
+    ``cls[k]``, ``cds[k]``, ``psis[k]``. The lanes live in a structure-of-arrays scratch and
+    the loop over lanes runs inside the loop over steps, so LLVM vectorises it: the step
+    (the same inlined ``step``/``accelerations``/``project`` as the scalar path) is evaluated
+    for all lanes with packed instructions, every branch of the equations computed and chosen
+    by selects. A lane that has crashed or reached its time limit is frozen by masking (its
+    values are computed and discarded); the loop ends when no lane is running. Results equal
+    the scalar kernel's to rounding (tests/physics/test_batch.py).
+
+    ``wind`` must not draw from ``wrng`` (it is one array shared by the lanes): use analytic
+    deterministic winds; stochastic or gridded winds run the scalar kernel.
+    """
+    n = rows.shape[0]
+    z = np.empty((_N_ROWS, BATCH_LANES))
+    pt = param_tuple(p)
+    h = p[P_DT]
+    inv_r = p[P_INV_R]
+    z_crash = p[P_Z_CRASH]
+    n_max = 0
+    for k in range(BATCH_LANES):
+        kk = k if k < n else 0  # unused lanes repeat lane 0, frozen (limit 0)
+        s = env_s[rows[kk]]
+        y = load_y(s)
+        z[0, k] = y[0]
+        z[1, k] = y[1]
+        z[2, k] = y[2]
+        z[3, k] = y[3]
+        z[4, k] = y[4]
+        z[5, k] = y[5]
+        z[6, k] = y[6]
+        z[7, k] = y[7]
+        z[8, k] = y[8]
+        z[9, k] = y[9]
+        z[_R_AUX + 0, k] = s[S_AKX]
+        z[_R_AUX + 1, k] = s[S_AKY]
+        z[_R_AUX + 2, k] = s[S_AKZ]
+        z[_R_AUX + 3, k] = s[S_AVX]
+        z[_R_AUX + 4, k] = s[S_AVY]
+        z[_R_AUX + 5, k] = s[S_TENSION]
+        z[_R_AUX + 6, k] = s[S_HELD]
+        z[_R_AUX + 7, k] = s[S_SINBETA]
+        z[_R_WORK, k] = 0.0
+        z[_R_NFB, k] = 0.0
+        z[_R_DONE, k] = 0.0
+        n_lim = steps_allowed(s, p, n_steps) if k < n else 0
+        n_max = max(n_max, n_lim)
+        z[_R_LIM, k] = float(n_lim)
+        z[_R_CRASH, k] = 0.0
+        z[_R_CL, k] = cls[kk]
+        z[_R_CD, k] = cds[kk]
+        z[_R_CPSI, k] = np.cos(psis[kk])
+        z[_R_SPSI, k] = np.sin(psis[kk])
+        z[_R_T0, k] = s[S_WIND_T0]
+        z[_R_NF, k] = s[S_STEP]
+    for i in range(n_max):
+        fi = float(i)
+        n_live = 0
+        for k in range(BATCH_LANES):  # the vectorised loop
+            y = (
+                z[0, k], z[1, k], z[2, k], z[3, k], z[4, k],
+                z[5, k], z[6, k], z[7, k], z[8, k], z[9, k],
+            )  # fmt: skip
+            lim = z[_R_LIM, k]
+            live = fi < lim
+            t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
+            y1, aux = call_step(
+                step, pt, y, t, z[_R_CL, k], z[_R_CD, k], z[_R_CPSI, k], z[_R_SPSI, k],
+                wind, wdata, wrng,
+            )  # fmt: skip
+            crash = live and y1[2] <= z_crash
+            # every value is loaded unconditionally and chosen by selects (no masked loads)
+            a0, a1, a2, a3 = z[_R_AUX, k], z[_R_AUX + 1, k], z[_R_AUX + 2, k], z[_R_AUX + 3, k]
+            a4, a5, a6, a7 = z[_R_AUX + 4, k], z[_R_AUX + 5, k], z[_R_AUX + 6, k], z[_R_AUX + 7, k]
+            w = z[_R_WORK, k]
+            nfb = z[_R_NFB, k]
+            done = z[_R_DONE, k]
+            crashed = z[_R_CRASH, k]
+            z[0, k] = y1[0] if live else y[0]
+            z[1, k] = y1[1] if live else y[1]
+            z[2, k] = y1[2] if live else y[2]
+            z[3, k] = y1[3] if live else y[3]
+            z[4, k] = y1[4] if live else y[4]
+            z[5, k] = y1[5] if live else y[5]
+            z[6, k] = y1[6] if live else y[6]
+            z[7, k] = y1[7] if live else y[7]
+            z[8, k] = y1[8] if live else y[8]
+            z[9, k] = y1[9] if live else y[9]
+            power = aux[5] * inv_r * ((y1[0] - y1[6]) * y1[8] + (y1[1] - y1[7]) * y1[9])
+            z[_R_WORK, k] = w + power if live else w
+            z[_R_NFB, k] = nfb + 1.0 if live and aux[7] else nfb
+            z[_R_DONE, k] = done + 1.0 if live else done
+            z[_R_AUX, k] = aux[0] if live else a0
+            z[_R_AUX + 1, k] = aux[1] if live else a1
+            z[_R_AUX + 2, k] = aux[2] if live else a2
+            z[_R_AUX + 3, k] = aux[3] if live else a3
+            z[_R_AUX + 4, k] = aux[4] if live else a4
+            z[_R_AUX + 5, k] = aux[5] if live else a5
+            z[_R_AUX + 6, k] = (1.0 if aux[6] else 0.0) if live else a6
+            z[_R_AUX + 7, k] = aux[8] if live else a7
+            z[_R_CRASH, k] = 1.0 if crash else crashed
+            lim = -1.0 if crash else lim
+            z[_R_LIM, k] = lim
+            n_live += 1 if fi + 1.0 < lim else 0
+        if n_live == 0:
+            break
+    for k in range(n):
+        j = rows[k]
+        s = env_s[j]
+        y = (
+            z[0, k], z[1, k], z[2, k], z[3, k], z[4, k],
+            z[5, k], z[6, k], z[7, k], z[8, k], z[9, k],
+        )  # fmt: skip
+        aux = (
+            z[_R_AUX, k], z[_R_AUX + 1, k], z[_R_AUX + 2, k], z[_R_AUX + 3, k],
+            z[_R_AUX + 4, k], z[_R_AUX + 5, k], z[_R_AUX + 6, k] != 0.0, False,
+            z[_R_AUX + 7, k],
+        )  # fmt: skip
+        status[j] = finish_interval(
+            s, p, y, aux, int(z[_R_DONE, k]), z[_R_CRASH, k] != 0.0, z[_R_WORK, k],
+            z[_R_NFB, k], s[S_VX], s[S_VY], outs[j],
+        )  # fmt: skip
+
+
+@njit
+def run_decision_batch(
+    env_s: np.ndarray,
+    rows: np.ndarray,
+    p: np.ndarray,
+    cl_table: np.ndarray,
+    cd_table: np.ndarray,
+    psi_table: np.ndarray,
+    acts: np.ndarray,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    wrng: np.ndarray,
+    outs: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """:func:`run_decision` for the environments ``rows`` (at most :data:`BATCH_LANES`) with
+    actions ``acts[rows[k]]``, through :func:`integrate_interval_batch`."""
+    n = rows.shape[0]
+    cls = np.empty(n)
+    cds = np.empty(n)
+    psis = np.empty(n)
+    for k in range(n):
+        s = env_s[rows[k]]
+        apply_action(s, acts[rows[k]], cl_table.shape[0], psi_table.shape[0])
+        ia = int(s[S_IALPHA])
+        cls[k] = cl_table[ia]
+        cds[k] = cd_table[ia]
+        psis[k] = psi_table[int(s[S_IPSI])]
+    integrate_interval_batch(
+        env_s, rows, p, cls, cds, psis, int(p[P_N_SUB]), step, wind, wdata, wrng, outs, status
+    )
+
+
+#: Wind kinds whose sampler the batch kernel vectorises (pure arithmetic, no random numbers).
+#: Others (``log`` calls the scalar ``log``, ``lognoise`` draws from each environment's stream,
+#: gridded winds gather from tables) run the scalar kernel, chosen outside the hot loop.
+BATCH_WIND_KINDS: tuple[str, ...] = ("constant", "linear")
+
+
+def batch_wind_data(data: tuple[Any, ...]) -> tuple[Any, ...]:
+    """The wind data with each small 1-D float array replaced by a tuple of its values.
+
+    Tuple entries are register values inside the batch kernel: no loads that LLVM must check
+    at run time against the scratch stores (a check and a scalar copy of the loop otherwise).
+    """
+    out: list[Any] = []
+    for a in data:
+        if isinstance(a, np.ndarray) and a.ndim == 1 and a.dtype == np.float64 and a.size <= 16:
+            out.append(tuple(float(v) for v in a))
+        else:
+            out.append(a)
+    return tuple(out)
+
+
 @njit
 def rollout_fixed(
     s: np.ndarray,
@@ -274,21 +540,12 @@ def rollout_fixed(
     t0 = s[S_WIND_T0]
     n = int(s[S_STEP])
     y = load_y(s)
-    aux = (
-        s[S_AKX],
-        s[S_AKY],
-        s[S_AKZ],
-        s[S_AVX],
-        s[S_AVY],
-        s[S_TENSION],
-        s[S_HELD] != 0.0,
-        False,
-        s[S_SINBETA],
-    )
+    aux = load_aux(s)
+    pt = param_tuple(p)
     traj[0, :] = s
     rows = 1
     for i in range(n_steps):
-        y, aux = step(p, y, t0 + n * h, cl, cd, cpsi, spsi, wind, wdata, wrng)
+        y, aux = call_step(step, pt, y, t0 + n * h, cl, cd, cpsi, spsi, wind, wdata, wrng)
         n += 1
         if aux[7]:
             s[S_N_FALLBACK] += 1.0

@@ -25,6 +25,7 @@ from kitetow.physics.layout import (
     P_INV_M_KITE,
     P_INV_M_VEH,
     P_INV_R,
+    P_M_KITE,
     P_M_VEH,
     P_MU,
     P_R,
@@ -158,40 +159,30 @@ def accelerations(
     c0 = r * inv_m + h2 * inv_r * inv_mv
     cz = erz
 
-    held = False
-    fallback = False
+    # Branch-free form (every quantity computed, the cases chosen by selects) so that the
+    # batch kernel can vectorise it over environments; the scalar path runs the same code.
+    # Friction direction: the velocity when moving; at rest the horizontal pull of the tension
+    # the vehicle would feel if held, T_hold = m (A - g dz)/R (exact with a_v = 0).
     v2 = vvx * vvx if rail else vvx * vvx + vvy * vvy
     v_rest = p[P_V_REST]
-
-    if v2 >= v_rest * v_rest:
-        inv_s = 1.0 / np.sqrt(v2)
-        hx = vvx * inv_s
-        hy = 0.0 if rail else vvy * inv_s
-        b = mu * (dx * hx + dy * hy)
-        tension, fallback = _sliding_tension(acal, g, m_veh, inv_mv, dz, cz, c0, b)
-    else:
-        # Vehicle at rest: the tension it would feel if held, and the static-friction check.
-        tension = (acal - g * dz) * inv_r / inv_m
-        n_hold = m_veh * g - tension * cz
-        px = tension * erx
-        py = 0.0 if rail else tension * ery
-        pull = np.sqrt(px * px + py * py)
-        if pull <= mu * abs(n_hold):
-            held = True
-            hx = 0.0
-            hy = 0.0
-        else:
-            hx = px / pull
-            hy = py / pull
-            b = mu * (dx * hx + dy * hy)
-            t_slide, fallback = _sliding_tension(acal, g, m_veh, inv_mv, dz, cz, c0, b)
-            fr = mu * abs(m_veh * g - t_slide * cz)
-            a_along = t_slide * (erx * hx + ery * hy) - fr
-            if a_along > 0.0:
-                tension = t_slide
-            else:  # sliding would not start along the pull: stay held
-                held = True
-                fallback = False
+    moving = v2 >= v_rest * v_rest
+    t_hold = (acal - g * dz) * inv_r * p[P_M_KITE]
+    n_hold = m_veh * g - t_hold * cz
+    qx = vvx if moving else t_hold * erx
+    qy = 0.0 if rail else (vvy if moving else t_hold * ery)
+    q = np.sqrt(qx * qx + qy * qy)  # |v_v| when moving, |T_hold e_r,h| at rest
+    inv_q = 1.0 / q
+    hx = qx * inv_q
+    hy = qy * inv_q
+    b = mu * (dx * hx + dy * hy)
+    t_slide, fb = _sliding_tension(acal, g, m_veh, inv_mv, dz, cz, c0, b)
+    # At rest: static friction holds the vehicle while the pull is at most mu |N_hold|, and
+    # also when sliding would not start along the pull.
+    fr_slide = mu * abs(m_veh * g - t_slide * cz)
+    starts = q > mu * abs(n_hold) and t_slide * (erx * hx + ery * hy) - fr_slide > 0.0
+    held = not moving and not starts
+    tension = t_hold if held else t_slide
+    fallback = fb and not held
 
     if held:
         avx = 0.0

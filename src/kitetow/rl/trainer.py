@@ -14,7 +14,11 @@ on where chunks start or end, nor on saving and loading the state in between.
    shared Q table, ``eps`` of the global counter t, which is then incremented) and apply its
    delayed SARSA update (:func:`kitetow.rl.sarsa.act_and_learn`);
 2. the physics of the K decisions, in parallel over the cores (numba ``prange``; each
-   environment touches only its own state and its own random stream);
+   environment touches only its own state and its own random stream). With a wind the SIMD
+   kernel vectorises (:data:`~kitetow.physics.decision.BATCH_WIND_KINDS`) the environments go
+   in fixed chunks of ``BATCH_LANES`` = 16 through
+   :func:`~kitetow.physics.decision.run_decision_batch` (same equations, several environments
+   per instruction; results equal the scalar kernel's to rounding), otherwise one at a time;
 3. for k = 0 .. K-1 in order: reward, observation, and at the end of an episode the terminal
    update, the metrics row and the reset of environment k.
 
@@ -46,7 +50,13 @@ from numpy.typing import NDArray
 from kitetow._jit import njit, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
-from kitetow.physics.decision import N_ACTIONS, run_decision
+from kitetow.physics.decision import (
+    BATCH_LANES,
+    BATCH_WIND_KINDS,
+    N_ACTIONS,
+    run_decision,
+    run_decision_batch,
+)
 from kitetow.physics.integrators import get_integrator
 from kitetow.physics.layout import (
     CRASHED,
@@ -331,6 +341,44 @@ def _physics_round(
             )
 
 
+@njit_parallel
+def _physics_round_batch(
+    env_s: np.ndarray,
+    p: np.ndarray,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    psi: np.ndarray,
+    acts: np.ndarray,
+    active: np.ndarray,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    env_rng: np.ndarray,
+    outs: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """:func:`_physics_round` through the SIMD batch kernel: chunks of ``BATCH_LANES``
+    environments (fixed by K, not by the thread count), in parallel over the chunks.
+
+    Only for winds that draw no random numbers (:data:`BATCH_WIND_KINDS`)."""
+    n_env = env_s.shape[0]
+    n_chunks = (n_env + BATCH_LANES - 1) // BATCH_LANES
+    for c in prange(n_chunks):
+        lo = c * BATCH_LANES
+        hi = min(n_env, lo + BATCH_LANES)
+        rows = np.empty(hi - lo, dtype=np.int64)
+        n = 0
+        for k in range(lo, hi):
+            if active[k]:
+                rows[n] = k
+                n += 1
+        if n > 0:
+            run_decision_batch(
+                env_s, rows[:n], p, cl, cd, psi, acts, step, wind, wdata, env_rng[lo], outs,
+                status,
+            )  # fmt: skip
+
+
 @njit
 def _train_chunk(
     p: np.ndarray,
@@ -340,6 +388,7 @@ def _train_chunk(
     step: Any,
     wind: Any,
     wdata: Any,
+    physics_round: Any,
     edges: np.ndarray,
     rp: np.ndarray,
     sp: np.ndarray,
@@ -409,7 +458,7 @@ def _train_chunk(
                 env_s[0], p, cl, cd, psi, acts[0], step, wind, wdata, env_rng[0], outs[0]
             )
         else:
-            _physics_round(
+            physics_round(
                 env_s, p, cl, cd, psi, acts, active, step, wind, wdata, env_rng, outs, status
             )
         # 3. rewards, terminal updates, metrics and resets, sequentially in environment order
@@ -495,6 +544,9 @@ class Trainer:
         self.wind = wind
         self.phys = pack(config)
         self.step = get_integrator(config.integrator.scheme)
+        # K > 1 with a wind the SIMD kernel vectorises: physics through the batch kernel
+        self.batch_physics = int(config.train.n_envs) > 1 and wind.kind in BATCH_WIND_KINDS
+        self.physics_round = _physics_round_batch if self.batch_physics else _physics_round
         self.space = ObservationSpace.from_config(config)
         self.rp = reward_params(config)
         self.sp = schedule_params(config)
@@ -587,7 +639,7 @@ class Trainer:
         p = self.phys
         n = _train_chunk(
             p.p, p.cl, p.cd, p.psi, self.step, self.wind.kernel, self.wind.data,
-            self.space.beta_edges, self.rp, self.sp, self.ic, int(state.budget[0]),
+            self.physics_round, self.space.beta_edges, self.rp, self.sp, self.ic, int(state.budget[0]),
             state.q, state.visits, state.counters, state.agent_rng, state.env_state, state.env_rng,
             state.cur_obs, state.has_prev, state.prev_obs, state.prev_act, state.prev_rew,
             state.ep_return, state.ep_length, state.ep_x0, state.ep_y0,

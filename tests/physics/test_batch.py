@@ -1,0 +1,77 @@
+"""The SIMD batch kernel equals the scalar decision kernel to rounding, with the same statuses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kitetow._rng import seed_states
+from kitetow.physics import layout as L
+from kitetow.physics import pack, reset_state, run_decision
+from kitetow.physics.decision import BATCH_LANES, batch_wind_data, run_decision_batch
+from kitetow.physics.integrators import get_integrator
+from kitetow.wind import ConstantWind, LinearWind
+from tests.conftest import config_with
+
+
+def _start(pa: object, rng: np.random.Generator, n: int) -> np.ndarray:
+    env = np.zeros((n, L.N_STATE))
+    for k in range(n):
+        reset_state(
+            env[k], pa.p, rng.uniform(0, 100), rng.uniform(-20, 20),  # type: ignore[attr-defined]
+            rng.uniform(0.3, 1.3), rng.uniform(-0.5, 0.5), int(rng.integers(0, 12)),
+            int(rng.integers(0, 11)), 0.0,
+        )  # fmt: skip
+    return env
+
+
+@pytest.mark.parametrize(
+    ("scheme", "wind", "n_env"),
+    [
+        ("semi_implicit_euler", ConstantWind((12.0, 0.0, 0.0)), BATCH_LANES),
+        ("semi_implicit_euler", LinearWind(8.0, 0.14), 5),
+        ("rk4", LinearWind(10.0, 0.05), BATCH_LANES),
+    ],
+)
+def test_batch_equals_scalar(scheme: str, wind: object, n_env: int) -> None:
+    """Decision by decision from the same states: same statuses and step counts, states and
+    outputs equal to rounding; some lanes crash, some reach the time limit, some are idle."""
+    cfg = config_with(episode={"duration": 6.0})
+    pa = pack(cfg)
+    step = get_integrator(scheme)
+    rng = np.random.default_rng(7)
+    env = _start(pa, rng, BATCH_LANES)
+    wrng = seed_states(0, 1)[0]
+    rows = np.sort(rng.choice(BATCH_LANES, n_env, replace=False)).astype(np.int64)
+    outs = np.zeros((BATCH_LANES, L.N_OUT))
+    status = np.full(BATCH_LANES, -1, dtype=np.int64)
+    seen = set()
+    data = wind.data  # type: ignore[attr-defined]
+    variants = (data, batch_wind_data(data)) if isinstance(wind, ConstantWind) else (data,)
+    for wdata in variants:
+        for _ in range(30):
+            acts = rng.integers(0, 9, BATCH_LANES)
+            ref = env.copy()
+            out_ref = np.zeros((BATCH_LANES, L.N_OUT))
+            st_ref = np.full(BATCH_LANES, -1, dtype=np.int64)
+            for k in rows:
+                st_ref[k] = run_decision(
+                    ref[k], pa.p, pa.cl, pa.cd, pa.psi, int(acts[k]), step,
+                    wind.kernel, wind.data, wrng, out_ref[k],  # type: ignore[attr-defined]
+                )  # fmt: skip
+            status[:] = -1
+            run_decision_batch(
+                env, rows, pa.p, pa.cl, pa.cd, pa.psi, acts, step,
+                wind.kernel, wdata, wrng, outs, status,  # type: ignore[attr-defined]
+            )  # fmt: skip
+            np.testing.assert_array_equal(status, st_ref)
+            np.testing.assert_array_equal(outs[rows, L.O_N_STEPS], out_ref[rows, L.O_N_STEPS])
+            np.testing.assert_allclose(env, ref, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(outs, out_ref, rtol=1e-9, atol=1e-9)
+            idle = np.setdiff1d(np.arange(BATCH_LANES), rows)
+            assert np.all(status[idle] == -1)
+            for k in rows:
+                seen.add(int(status[k]))
+                if status[k] != L.RUNNING:
+                    reset_state(env[k], pa.p, 10.0, 0.0, 1.0, 0.0, 7, 5, 0.0)
+    assert {L.RUNNING, L.CRASHED} <= seen or {L.RUNNING, L.TIME_LIMIT} <= seen
