@@ -5,4 +5,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export MPLBACKEND=Agg
-exec .venv/bin/kitetow demo "$@"
+exec .venv/bin/kitetow reproduce --scale quick "$@"

@@ -1,0 +1,448 @@
+"""Evaluation of a run directory: learned, distilled, mixed and baseline policies on the same
+test episodes, the distilled table fitted from the learned policy's visits, and their files.
+
+Files written into the run directory::
+
+    snapshots/q_<decisions>.npz  greedy snapshots of the Q table during training (optional)
+    q_selected.npz          the snapshot chosen on validation episodes (optional), see below
+    selection.json          the validation results of every snapshot
+
+    eval/<policy>.nc        per-episode results, per-decision records, trajectories (netCDF)
+    eval/summary.json       distance statistics per policy (median, mean, quartiles [m]), crashes
+    distilled.toml          the distilled table (readable, with the instructions as comments)
+    distilled.csv           the same table as CSV (beta_lo_deg, beta_hi_deg, psi_target_deg)
+
+**Snapshot selection** (small budgets). At budgets far below the paper's, the greedy policy
+of the Q table swings between flying for the whole test episode and crashing (measured at 3e6
+decisions: 0 to 20 crashes in 20 test episodes between checkpoints 2.5e5 decisions apart), so
+the final table alone is a lottery. :class:`SnapshotTrainer` saves the Q table at fixed
+fractions of the budget, :func:`select_snapshot` rolls out each greedy snapshot on
+*validation* episodes (their own seed, distinct from the test episodes) and keeps the one with
+the fewest crashes, then the largest median distance. The ``learned`` policy is that table
+(:func:`learned_q`); without a selection it is the final table, as in the paper.
+
+An evaluation file is reused when it was made with the same policy, seed, episodes, length,
+protocol and configuration (so an interrupted pipeline continues where it stopped).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+
+from kitetow.config import Config
+from kitetow.constants import DEG
+from kitetow.rl.distill import (
+    AlphaRule,
+    DistilledPolicy,
+    FitMethod,
+    fit_distilled,
+    load_distilled,
+)
+from kitetow.rl.evaluate import (
+    Policy,
+    Protocol,
+    evaluate,
+    load_evaluation,
+    save_evaluation,
+    summary,
+)
+from kitetow.rl.sarsa import load_q
+from kitetow.rl.trainer import Trainer, TrainerState, config_hash
+from kitetow.runs import load_q_table, load_run_config
+
+EVAL_DIR = "eval"
+DISTILLED_TOML = "distilled.toml"
+DISTILLED_CSV = "distilled.csv"
+SNAPSHOT_DIR = "snapshots"
+SELECTED_Q = "q_selected.npz"
+SELECTION_JSON = "selection.json"
+#: Named policies :func:`build_policy` understands (anything else is a file).
+POLICY_NAMES: tuple[str, ...] = ("learned", "distilled", "mixed", "random", "fixed")
+#: Decisions before this time are the transient; the visit map and the fit use t >= it [s].
+TRANSIENT_S = 100.0
+
+
+@dataclass(frozen=True)
+class EvalSettings:
+    """Test-episode settings shared by every policy of one comparison.
+
+    Attributes
+    ----------
+    episodes
+        Number of test episodes [-].
+    duration
+        Episode length [s].
+    seed
+        Seed of the test episodes (same initial conditions for every policy).
+    protocol
+        ``"random"`` (random flow-time offsets) or ``"paper"`` (flow from its start).
+    every
+        Trajectory sampling interval [decisions].
+    switch_time
+        Mixed policy: learned before, distilled after [s].
+    """
+
+    episodes: int
+    duration: float
+    seed: int
+    protocol: Protocol = "random"
+    every: int = 2
+    switch_time: float = 100.0
+
+    @classmethod
+    def from_config(
+        cls,
+        config: Config,
+        episodes: int | None = None,
+        duration: float | None = None,
+        seed: int | None = None,
+        protocol: Protocol = "random",
+        every: int = 2,
+        switch_time: float | None = None,
+    ) -> EvalSettings:
+        """Defaults from ``config.evaluate`` and ``config.seed + 1``."""
+        ev = config.evaluate
+        return cls(
+            episodes=ev.episodes if episodes is None else int(episodes),
+            duration=ev.duration if duration is None else float(duration),
+            seed=config.seed + 1 if seed is None else int(seed),
+            protocol=protocol,
+            every=int(every),
+            switch_time=ev.switch_time if switch_time is None else float(switch_time),
+        )
+
+
+def eval_path(run_dir: str | Path, name: str) -> Path:
+    """Where the evaluation of policy ``name`` is stored."""
+    return Path(run_dir) / EVAL_DIR / f"{name}.nc"
+
+
+# ----------------------------------------------------------------------------- distillation
+def fit_from_evaluation(
+    ds: xr.Dataset,
+    *,
+    method: FitMethod = "linear",
+    t_min: float = TRANSIENT_S,
+    alpha_rule: AlphaRule = "max",
+    alpha_target_deg: float | None = None,
+) -> DistilledPolicy:
+    """Fit the distilled table to the (beta_{t-1}, psi_t) visits of an evaluation at t >= t_min."""
+    from kitetow.analysis.policy import Records, lagged_visits
+
+    rec = Records.from_dataset(ds)
+    counts = lagged_visits(rec, t_min=t_min, lag=1)
+    if counts.sum() == 0:  # every episode ended before t_min: use what there is
+        counts = lagged_visits(rec, t_min=0.0, lag=1)
+    a_max = float(rec.alpha_grid[-1] / DEG)
+    pol = fit_distilled(
+        counts,
+        rec.beta_edges / DEG,
+        rec.psi_grid / DEG,
+        method=method,
+        alpha_rule=alpha_rule,
+        alpha_target_deg=a_max if alpha_target_deg is None else alpha_target_deg,
+    )
+    fit = {**pol.fit, "t_min_s": t_min, "source_policy": str(ds.attrs.get("policy", ""))}
+    return DistilledPolicy(
+        pol.beta_edges_deg, pol.psi_target_deg, pol.alpha_rule, pol.alpha_target_deg, fit
+    )
+
+
+def save_distilled(run_dir: str | Path, table: DistilledPolicy) -> list[Path]:
+    """Write ``distilled.toml`` and ``distilled.csv`` into the run directory."""
+    run_dir = Path(run_dir)
+    return [table.save(run_dir / DISTILLED_TOML), table.save(run_dir / DISTILLED_CSV)]
+
+
+def load_run_distilled(run_dir: str | Path) -> DistilledPolicy | None:
+    """The run's distilled table, or None if it has none yet."""
+    path = Path(run_dir) / DISTILLED_TOML
+    return load_distilled(path) if path.exists() else None
+
+
+# ----------------------------------------------------------------------------- snapshots
+class SnapshotTrainer(Trainer):
+    """A :class:`~kitetow.rl.trainer.Trainer` that also saves the Q table every ``every``
+    decisions from ``start`` on, into ``folder/q_<decisions>.npz`` (arrays ``q``, ``visits``).
+
+    Pass it to :func:`kitetow.runs.train_run` (``trainer=``). Snapshots are taken between
+    chunks (at most ``train.chunk_decisions`` after each threshold), so they are deterministic
+    and a resumed run rewrites the same files.
+    """
+
+    def __init__(
+        self, config: Config, wind: Any, folder: str | Path, start: int, every: int
+    ) -> None:
+        super().__init__(config, wind)
+        if every < 1 or start < 0:
+            raise ValueError(f"snapshots: start = {start}, every = {every}: need >= 0 and >= 1")
+        self.folder = Path(folder)
+        self.start = int(start)
+        self.every = int(every)
+
+    def _next_after(self, decisions: int) -> int:
+        if decisions < self.start:
+            return self.start
+        return self.start + ((decisions - self.start) // self.every + 1) * self.every
+
+    def run_chunk(
+        self, state: TrainerState, max_episodes: int, max_decisions: int | None = None
+    ) -> dict[str, NDArray[Any]]:
+        """:meth:`Trainer.run_chunk`, then a snapshot if a threshold was crossed."""
+        before = state.decisions
+        m = super().run_chunk(state, max_episodes, max_decisions)
+        if self._next_after(before) <= state.decisions < int(state.budget[0]):
+            from kitetow.rl.trainer import atomic_savez
+
+            atomic_savez(
+                self.folder / f"q_{state.decisions:012d}.npz",
+                {"q": state.q, "visits": state.visits},
+            )
+        return m
+
+
+def snapshot_paths(run_dir: str | Path) -> list[Path]:
+    """The run's Q snapshots, in training order."""
+    folder = Path(run_dir) / SNAPSHOT_DIR
+    return sorted(folder.glob("q_*.npz")) if folder.is_dir() else []
+
+
+def learned_q(run_dir: str | Path) -> NDArray[np.float64]:
+    """The learned policy's Q table: ``q_selected.npz`` if a snapshot was selected, else the
+    final table (or the last checkpoint's)."""
+    sel = Path(run_dir) / SELECTED_Q
+    if sel.exists():
+        with np.load(sel, allow_pickle=False) as z:
+            return np.asarray(z["q"], dtype=np.float64)
+    q, _ = load_q_table(run_dir)
+    return q
+
+
+def select_snapshot(
+    run_dir: str | Path,
+    settings: EvalSettings,
+    *,
+    wind: Any = None,
+    progress_factory: Callable[[str], Callable[[int, int], None]] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Roll out every snapshot and the final table greedily on validation episodes
+    (``settings``, whose seed must differ from the test episodes'), keep the best as
+    ``q_selected.npz`` and write ``selection.json``; returns the selection record."""
+    run_dir = Path(run_dir)
+    say = log if log is not None else (lambda _m: None)
+    config = load_run_config(run_dir)
+    if wind is None:
+        from kitetow.wind import make_wind
+
+        wind = make_wind(config.wind)
+    q_final, _ = load_q_table(run_dir)
+    candidates: list[tuple[str, NDArray[np.float64]]] = []
+    for p in snapshot_paths(run_dir):
+        with np.load(p, allow_pickle=False) as z:
+            candidates.append((p.stem, np.asarray(z["q"], dtype=np.float64)))
+    candidates.append(("final", q_final))
+    rows = []
+    for name, q in candidates:
+        prog = progress_factory(f"validate {name}") if progress_factory is not None else None
+        ds = evaluate(
+            config, Policy.learned(q, name=name), n_episodes=settings.episodes,
+            duration=settings.duration, seed=settings.seed, protocol=settings.protocol,
+            wind=wind, every=max(settings.every, 8), progress=prog,
+        )  # fmt: skip
+        s = summary(ds)
+        decisions = int(name[2:]) if name.startswith("q_") else int(config.train.budget_decisions)
+        rows.append({
+            "snapshot": name, "decisions": decisions, "crashes": s["crashes"],
+            "distance_median_m": s["distance_median_m"], "distance_mean_m": s["distance_mean_m"],
+        })  # fmt: skip
+        say(f"validation {name}: {s['crashes']}/{s['episodes']} crashes, median "
+            f"{s['distance_median_m']:.0f} m")  # fmt: skip
+    best = min(range(len(rows)), key=lambda i: (rows[i]["crashes"], -rows[i]["distance_median_m"]))
+    from kitetow.rl.trainer import atomic_savez
+
+    atomic_savez(run_dir / SELECTED_Q, {"q": candidates[best][1]})
+    record = {
+        "selected": rows[best]["snapshot"],
+        "selected_decisions": rows[best]["decisions"],
+        "validation_episodes": settings.episodes,
+        "validation_duration_s": settings.duration,
+        "validation_seed": settings.seed,
+        "candidates": rows,
+    }
+    (run_dir / SELECTION_JSON).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    say(f"learned policy: {rows[best]['snapshot']} ({rows[best]['decisions']} decisions)")
+    return record
+
+
+# ----------------------------------------------------------------------------- policies
+def build_policy(
+    spec: str,
+    config: Config,
+    q: NDArray[np.float64],
+    distilled: DistilledPolicy | None,
+    switch_time: float,
+) -> Policy:
+    """The policy named ``spec`` (:data:`POLICY_NAMES`) or read from the file ``spec``:
+    a distilled table (``.toml``/``.csv``) or a Q table (``.npy``/``.npz``/other = CSV)."""
+    if spec == "learned":
+        return Policy.learned(q)
+    if spec in ("distilled", "mixed"):
+        if distilled is None:
+            raise ValueError(f"policy {spec!r} needs a distilled table (none fitted yet)")
+        rule = distilled.policy(config, name="distilled")
+        return rule if spec == "distilled" else Policy.mixed(q, rule, switch_time)
+    if spec == "random":
+        return Policy.random()
+    if spec == "fixed":
+        return Policy.fixed_control(config)
+    path = Path(spec)
+    if not path.exists():
+        raise ValueError(f"policy {spec!r}: not one of {', '.join(POLICY_NAMES)} and no such file")
+    if path.suffix.lower() in (".toml", ".csv") and _is_table(path):
+        return load_distilled(path).policy(config, name=path.stem)
+    n_s = q.shape[0]
+    return Policy.learned(load_q(path, n_s, q.shape[1]), name=path.stem)
+
+
+def _is_table(path: Path) -> bool:
+    if path.suffix.lower() == ".toml":
+        return True
+    first = path.read_text(encoding="utf-8").splitlines()[:1]
+    return bool(first) and "psi_target_deg" in first[0]
+
+
+# ----------------------------------------------------------------------------- evaluation
+def _q_hash(q: NDArray[np.float64] | None) -> str | None:
+    if q is None:
+        return None
+    import hashlib
+
+    return hashlib.sha256(np.ascontiguousarray(q, dtype=np.float64).tobytes()).hexdigest()
+
+
+def _matches(ds: xr.Dataset, policy: Policy, settings: EvalSettings, config: Config) -> bool:
+    a = ds.attrs
+    return (
+        a.get("q_sha256") == _q_hash(policy.q)
+        and a.get("policy_json") == json.dumps(policy.describe())
+        and int(a.get("seed", -1)) == settings.seed
+        and int(ds.sizes.get("episode", -1)) == settings.episodes
+        and abs(float(a.get("duration_s", -1.0)) - settings.duration) < 1e-9
+        and a.get("protocol") == settings.protocol
+        and int(a.get("sample_every_decisions", -1)) == settings.every
+        and a.get("config_sha256") == config_hash(config)
+    )
+
+
+def evaluate_policy(
+    run_dir: str | Path,
+    policy: Policy,
+    settings: EvalSettings,
+    *,
+    config: Config | None = None,
+    wind: Any = None,
+    progress: Callable[[int, int], None] | None = None,
+    reuse: bool = True,
+) -> xr.Dataset:
+    """Evaluate ``policy`` on the run's test episodes; store ``eval/<name>.nc`` (or reuse it)."""
+    config = load_run_config(run_dir) if config is None else config
+    path = eval_path(run_dir, policy.name)
+    if reuse and path.exists():
+        try:
+            old = load_evaluation(path)
+        except (OSError, ValueError):
+            old = None
+        if old is not None and _matches(old, policy, settings, config):
+            return old
+    q_hash = _q_hash(policy.q)
+    ds = evaluate(
+        config, policy, n_episodes=settings.episodes, duration=settings.duration,
+        seed=settings.seed, protocol=settings.protocol, wind=wind, every=settings.every,
+        progress=progress,
+    )  # fmt: skip
+    if q_hash is not None:
+        ds.attrs["q_sha256"] = q_hash
+    save_evaluation(ds, path)
+    return ds
+
+
+def write_summary(run_dir: str | Path, summaries: dict[str, dict[str, Any]]) -> Path:
+    """Merge per-policy summaries into ``eval/summary.json``."""
+    path = Path(run_dir) / EVAL_DIR / "summary.json"
+    old: dict[str, Any] = {}
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError:
+            old = {}
+    old.update(summaries)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(old, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    return path
+
+
+def evaluate_run(
+    run_dir: str | Path,
+    policies: Sequence[str] = POLICY_NAMES,
+    settings: EvalSettings | None = None,
+    *,
+    wind: Any = None,
+    fit_method: FitMethod = "linear",
+    refit: bool = False,
+    progress_factory: Callable[[str], Callable[[int, int], None]] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, xr.Dataset]:
+    """Evaluate the named policies (or files) of a run on the same test episodes.
+
+    ``distilled`` and ``mixed`` use the run's ``distilled.toml``; when it is missing (or with
+    ``refit``) it is fitted first from the learned policy's evaluation (made if needed).
+
+    Returns
+    -------
+    dict
+        Policy name -> evaluation dataset (also written to ``eval/``, with ``eval/summary.json``).
+    """
+    run_dir = Path(run_dir)
+    say = log if log is not None else (lambda _m: None)
+    config = load_run_config(run_dir)
+    settings = EvalSettings.from_config(config) if settings is None else settings
+    q = learned_q(run_dir)
+    if wind is None:
+        from kitetow.wind import make_wind
+
+        wind = make_wind(config.wind)
+    out: dict[str, xr.Dataset] = {}
+
+    def run(policy: Policy) -> xr.Dataset:
+        prog = progress_factory(policy.name) if progress_factory is not None else None
+        ds = evaluate_policy(run_dir, policy, settings, config=config, wind=wind, progress=prog)
+        s = summary(ds)
+        say(
+            f"{policy.name}: median {s['distance_median_m']:.0f} m, mean "
+            f"{s['distance_mean_m']:.0f} m, crashes {s['crashes']}/{s['episodes']}"
+        )
+        return ds
+
+    distilled = None if refit else load_run_distilled(run_dir)
+    need_table = any(p in ("distilled", "mixed") for p in policies)
+    if need_table and distilled is None:
+        out["learned"] = run(Policy.learned(q))
+        distilled = fit_from_evaluation(out["learned"], method=fit_method)
+        paths = save_distilled(run_dir, distilled)
+        say(f"distilled table -> {paths[0]}")
+    for spec in policies:
+        pol = build_policy(spec, config, q, distilled, settings.switch_time)
+        if pol.name in out:
+            continue
+        out[pol.name] = run(pol)
+    write_summary(run_dir, {k: summary(v) for k, v in out.items()})
+    return out

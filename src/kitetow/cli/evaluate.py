@@ -1,0 +1,171 @@
+"""``kitetow evaluate``, ``kitetow distill`` and ``kitetow analyze``: test episodes of a trained
+run, the distilled table, and figures + report (logic in :mod:`kitetow.analysis`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, cast
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+console = Console(stderr=True)
+
+_PROTOCOL_HELP = (
+    "'random': random vehicle start, alpha0, psi0 and flow-time offset; "
+    "'paper': the same but the flow always starts at time 0 (spec 4.1)"
+)
+
+
+def _fail(err: Exception, code: int = 2) -> typer.Exit:
+    console.print(f"[red]{err}[/red]")
+    return typer.Exit(code)
+
+
+def evaluate_cmd(
+    run: Annotated[Path, typer.Argument(help="run directory (made by kitetow train)")],
+    policy: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--policy",
+            "-p",
+            help="learned | distilled | mixed | random | fixed | FILE (distilled table "
+            ".toml/.csv or Q table .npy/.npz/.csv); repeat for several (default: learned)",
+        ),
+    ] = None,
+    episodes: Annotated[
+        int | None, typer.Option(help="test episodes (default evaluate.episodes, 166) [-]")
+    ] = None,
+    length: Annotated[
+        float | None, typer.Option(help="test episode length (default evaluate.duration) [s]")
+    ] = None,
+    protocol: Annotated[str, typer.Option(help=_PROTOCOL_HELP)] = "random",
+    seed: Annotated[
+        int | None, typer.Option(help="seed of the test episodes (default run seed + 1)")
+    ] = None,
+    switch_time: Annotated[
+        float | None, typer.Option(help="mixed policy: learned before this time [s]")
+    ] = None,
+    every: Annotated[int, typer.Option(help="trajectory sampling interval [decisions]")] = 2,
+    method: Annotated[
+        str, typer.Option(help="fit of the distilled table if none exists: linear | mean | mode")
+    ] = "linear",
+    progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
+) -> None:
+    """Greedy rollouts of a trained run on test episodes; writes RUN/eval/<policy>.nc.
+
+    Every policy sees the same test episodes (same seed). Per episode: distance along x, path
+    length, crash flag and time, mean traction power; per decision the observation and action;
+    a decimated trajectory. Ctrl-C stops (files already written are kept).
+    """
+    from kitetow.analysis.evaluation import EvalSettings, evaluate_run
+    from kitetow.analysis.reproduce import _Reporter
+    from kitetow.config import ConfigError
+    from kitetow.rl.evaluate import summary
+    from kitetow.runs import RunError, load_run_config
+
+    if protocol not in ("random", "paper"):
+        raise _fail(ValueError(f"--protocol {protocol!r}: valid: random, paper"))
+    if method not in ("linear", "mean", "mode"):
+        raise _fail(ValueError(f"--method {method!r}: valid: linear, mean, mode"))
+    names = policy or ["learned"]
+    rep = _Reporter(progress, console.print)
+    try:
+        cfg = load_run_config(run)
+        settings = EvalSettings.from_config(
+            cfg,
+            episodes,
+            length,
+            seed,
+            cast(Any, protocol),
+            every,
+            switch_time,
+        )
+        console.print("compiling the evaluation kernels (first run: about 30 s) ...")
+        with rep.bars() as factory:
+            evals = evaluate_run(
+                run, names, settings, fit_method=cast(Any, method), progress_factory=factory,
+                log=console.print,
+            )  # fmt: skip
+    except (ConfigError, RunError, ValueError, FileNotFoundError) as err:
+        raise _fail(err) from None
+    except KeyboardInterrupt:
+        console.print("[yellow]interrupted[/yellow]")
+        raise typer.Exit(130) from None
+    tab = Table(title=f"{settings.episodes} test episodes of {settings.duration:g} s")
+    for col in ("policy", "median [m]", "mean [m]", "Q1-Q3 [m]", "crashes", "power [W]"):
+        tab.add_column(col)
+    for name, ds in evals.items():
+        s = summary(ds)
+        tab.add_row(
+            name, f"{s['distance_median_m']:.0f}", f"{s['distance_mean_m']:.0f}",
+            f"{s['distance_q1_m']:.0f}-{s['distance_q3_m']:.0f}",
+            f"{s['crashes']}/{s['episodes']}", f"{s['mean_power_W']:.0f}",
+        )  # fmt: skip
+    Console().print(tab)
+    console.print(f"files: {run / 'eval'}")
+
+
+def distill_cmd(
+    run: Annotated[Path, typer.Argument(help="run directory with eval/learned.nc")],
+    method: Annotated[str, typer.Option(help="linear | mean | mode")] = "linear",
+    alpha: Annotated[
+        str, typer.Option(help="'max': steer alpha to its highest value; 'hold': keep it")
+    ] = "max",
+    t_min: Annotated[float, typer.Option(help="fit on decisions at t >= this [s]")] = 100.0,
+) -> None:
+    """Fit the distilled table to the learned policy's visits and print it as instructions.
+
+    Writes RUN/distilled.toml and RUN/distilled.csv (run `kitetow evaluate RUN` first).
+    """
+    from kitetow.analysis.evaluation import eval_path, fit_from_evaluation, save_distilled
+    from kitetow.rl.evaluate import load_evaluation
+
+    if method not in ("linear", "mean", "mode"):
+        raise _fail(ValueError(f"--method {method!r}: valid: linear, mean, mode"))
+    if alpha not in ("max", "hold"):
+        raise _fail(ValueError(f"--alpha {alpha!r}: valid: max, hold"))
+    try:
+        ds = load_evaluation(eval_path(run, "learned"))
+        table = fit_from_evaluation(
+            ds, method=cast(Any, method), t_min=t_min, alpha_rule=cast(Any, alpha)
+        )
+        paths = save_distilled(run, table)
+    except (ValueError, FileNotFoundError) as err:
+        raise _fail(err) from None
+    Console().print("\n".join(table.instructions()))
+    console.print(f"wrote {paths[0]} and {paths[1]}")
+
+
+def analyze_cmd(
+    run: Annotated[Path, typer.Argument(help="run directory (made by kitetow train)")],
+    out: Annotated[Path | None, typer.Option(help="output folder (default RUN/report)")] = None,
+    episodes: Annotated[int | None, typer.Option(help="test episodes per policy [-]")] = None,
+    length: Annotated[float | None, typer.Option(help="test episode length [s]")] = None,
+    protocol: Annotated[str, typer.Option(help=_PROTOCOL_HELP)] = "random",
+    progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
+) -> None:
+    """Evaluate learned, distilled, mixed, fixed and random policies; figures and report."""
+    from kitetow.analysis.reproduce import analyze
+    from kitetow.config import ConfigError
+    from kitetow.runs import RunError
+
+    if protocol not in ("random", "paper"):
+        raise _fail(ValueError(f"--protocol {protocol!r}: valid: random, paper"))
+    dest = out if out is not None else run / "report"
+    try:
+        analyze(run, dest, episodes=episodes, duration=length, protocol=cast(Any, protocol),
+                progress=progress, log=console.print)  # fmt: skip
+    except (ConfigError, RunError, ValueError, FileNotFoundError) as err:
+        raise _fail(err) from None
+    except KeyboardInterrupt:
+        console.print("[yellow]interrupted[/yellow]")
+        raise typer.Exit(130) from None
+
+
+def register(app: typer.Typer, wind_app: typer.Typer) -> None:
+    """Add ``evaluate``, ``distill`` and ``analyze`` to the CLI."""
+    app.command("evaluate")(evaluate_cmd)
+    app.command("distill")(distill_cmd)
+    app.command("analyze")(analyze_cmd)

@@ -1,0 +1,64 @@
+"""``kitetow reproduce``: the paper pipeline in one command (logic in
+:mod:`kitetow.analysis.reproduce`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+console = Console(stderr=True)
+
+
+def reproduce_cmd(
+    scale: Annotated[
+        str,
+        typer.Option(
+            help="quick: about 7 min on 2 idle cores (constant wind, 6e6 decisions); paper: the "
+            "paper's budget (6e8 decisions, 6-17 h); smoke: a tiny test of every step"
+        ),
+    ] = "quick",
+    wind: Annotated[
+        str | None,
+        typer.Option(
+            help="constant (12 m/s) | lognoise | synthetic (extra 'synthetic') | couette (extra "
+            "'cfd'); default: constant for quick, couette for paper"
+        ),
+    ] = None,
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out/reproduce"),
+    seed: Annotated[int, typer.Option(help="the one seed of the run")] = 0,
+    progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
+) -> None:
+    """Wind -> train -> evaluate -> distil -> mixed -> figures -> report (OUT/report.html).
+
+    Ctrl-C stops with a checkpoint; the same command again continues where it stopped.
+    """
+    from kitetow.analysis.reproduce import ReproduceError, reproduce
+    from kitetow.config import ConfigError
+    from kitetow.runs import RunError
+
+    try:
+        res = reproduce(out, scale, wind, seed=seed, progress=progress, log=console.print)
+    except (ReproduceError, ConfigError, RunError, ValueError, ImportError) as err:
+        console.print(f"[red]{err}[/red]")
+        raise typer.Exit(2) from None
+    except KeyboardInterrupt:
+        console.print("[yellow]interrupted; run the same command again to continue[/yellow]")
+        raise typer.Exit(130) from None
+    if res.get("status") in ("interrupted",):
+        raise typer.Exit(130)
+    ev = res["evaluation"]
+    parts = [
+        f"{n} {ev[n]['distance_median_m']:.0f} m ({ev[n]['crashes']} crashes)"
+        for n in ("learned", "distilled", "mixed", "fixed", "random")
+        if n in ev
+    ]
+    console.print("median distance: " + ", ".join(parts))
+    console.print(f"done in {res['wall_time_s']:.0f} s: {out / 'report.html'}")
+
+
+def register(app: typer.Typer, wind_app: typer.Typer) -> None:
+    """Add the ``reproduce`` command to the CLI."""
+    app.command("reproduce")(reproduce_cmd)
