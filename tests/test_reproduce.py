@@ -11,7 +11,13 @@ from pathlib import Path
 
 import pytest
 
-from kitetow.analysis.reproduce import SCALES, ReproduceError, reproduce, scale_config
+from kitetow.analysis.reproduce import (
+    SCALES,
+    ReproduceError,
+    reproduce,
+    reproduce_command,
+    scale_config,
+)
 
 ENV = {**os.environ, "COLUMNS": "200", "MPLBACKEND": "Agg"}
 FIGURES = ("learning_curve", "flight", "timeseries", "visit_map", "distilled_rule", "distances",
@@ -32,6 +38,41 @@ def test_scales_and_configuration() -> None:
         reproduce("unused", "huge")
     with pytest.raises(ReproduceError, match="--wind 'storm'"):
         reproduce("unused", "smoke", "storm")
+    # the scales differ from the paper's defaults only where they say so
+    quick, smoke = SCALES["quick"], SCALES["smoke"]
+    assert (quick.budget, quick.n_envs, quick.eval_episodes, quick.wind) == (
+        6_000_000, 2, 50, "constant")  # fmt: skip
+    assert quick.train_duration == paper.train_duration == 350.0
+    assert (smoke.budget, smoke.eval_episodes, smoke.eval_duration) == (20_000, 4, 60.0)
+    assert smoke.select_snapshots
+    assert quick.select_snapshots
+    assert not paper.select_snapshots
+    assert list(SCALES) == ["smoke", "quick", "paper"]
+
+
+def test_reproduce_names_its_own_command_to_resume(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    assert reproduce_command("out/r", "quick", None, 0) == [
+        "kitetow", "reproduce", "--scale", "quick", "--out", "out/r"]  # fmt: skip
+    assert reproduce_command("o", "paper", "couette", 3)[-4:] == ["--wind", "couette", "--seed",
+                                                                 "3"]  # fmt: skip
+    import kitetow.runs
+    from kitetow.runs import RunResult
+
+    seen: dict[str, object] = {}
+
+    def interrupted(run_dir: Path, **kwargs: object) -> RunResult:
+        seen.update(kwargs)
+        return RunResult(Path(run_dir), "interrupted", 1, 10, 0.1)
+
+    monkeypatch.setattr(kitetow.runs, "train_run", interrupted)
+    out = tmp_path / "my out"
+    res = reproduce(out, "smoke", progress=False)
+    assert res["status"] == "interrupted"
+    assert seen["resume_command"] == f"kitetow reproduce --scale smoke --out '{out}'"
+    meta = json.loads((out / "run" / "meta.json").read_text())
+    assert meta["command"] == ["kitetow", "reproduce", "--scale", "smoke", "--out", str(out)]
 
 
 @pytest.mark.slow
@@ -59,12 +100,22 @@ def test_reproduce_smoke_end_to_end(tmp_path: Path) -> None:
     assert res["selection"]["selected"] == sel["selected"]
     assert "target psi" in (out / "run" / "distilled.toml").read_text()
     assert (out / "run" / "distilled.csv").read_text().startswith("beta_lo_deg")
+    gif = out / "figures" / "flight.gif"
+    assert gif.read_bytes()[:6] == b"GIF89a"
+    assert 1_000 < gif.stat().st_size < 3_000_000
+    assert res["figures"]["animation"] == str(gif)
+    assert res["animation"]["frames"] > 1
+    assert res["flight_sample_interval_s"] == pytest.approx(0.025)
     md = (out / "report.md").read_text()
     assert "| quantity | this run | paper |" in md
     assert "figures/flight.png" in md
+    assert "![Animation of the same flight" in md
+    assert "(figures/flight.gif)" in md
+    assert "sampled every 0.025 s of physics" in md
     html = (out / "report.html").read_text()
     png = (out / "figures" / "distances.png").read_bytes()
     assert base64.b64encode(png).decode()[:100] in html
+    assert "data:image/gif;base64," + base64.b64encode(gif.read_bytes()).decode()[:100] in html
     # a second run reuses the training run and the evaluations
     r2 = subprocess.run(
         [sys.executable, "-m", "kitetow.cli", "evaluate", str(out / "run"), "-p", "learned",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -88,12 +89,15 @@ def test_sigterm_checkpoints_and_resume_is_exact(tmp_path: Path, reference: Any)
                 os.kill(os.getpid(), signal.SIGTERM)  # as `kill PID` or a scheduler would
             return out
 
-    res = train_run(run, progress=False, trainer=Interrupting(tr.config))
+    msgs: list[str] = []
+    res = train_run(run, progress=False, trainer=Interrupting(tr.config), log=msgs.append)
     assert res.status == "interrupted"
     assert res.exit_code == 130
     assert 0 < res.decisions < 4000
     assert json.loads((run / "status.json").read_text())["status"] == "interrupted"
-    with pytest.raises(RunError, match="--resume"):
+    assert msgs[-1].endswith(f"decisions; continue with: kitetow train --resume {run}")
+    hint = re.escape(f"has a checkpoint; continue it with: kitetow train --resume {run}")
+    with pytest.raises(RunError, match=hint):
         train_run(run, progress=False, trainer=tr)
     res2 = train_run(run, resume=True, progress=False, trainer=tr)
     assert res2.status == "complete"
@@ -127,3 +131,32 @@ def test_resume_after_sigkill_gives_the_same_q_table(tmp_path: Path, reference: 
     m = load_metrics(run)
     for k in ref_metrics:
         np.testing.assert_array_equal(m[k], ref_metrics[k], err_msg=k)
+
+
+def test_messages_name_the_command_that_resumes(tmp_path: Path, reference: Any) -> None:
+    """A run started by another command (kitetow reproduce) names that command when it is
+    interrupted or when a checkpoint blocks a fresh start."""
+    tr, _, _ = reference
+    run = create_run(tr.config, tmp_path / "run")
+    cmd = f"kitetow reproduce --scale smoke --out {tmp_path}"
+
+    class Interrupting(Trainer):
+        def run_chunk(self, *args: Any, **kwargs: Any) -> Any:
+            out = super().run_chunk(*args, **kwargs)
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C
+            return out
+
+    msgs: list[str] = []
+    res = train_run(
+        run, progress=False, trainer=Interrupting(tr.config), log=msgs.append,
+        resume_command=cmd,
+    )  # fmt: skip
+    assert res.status == "interrupted"
+    assert msgs[-1].startswith("interrupted by SIGINT at ")
+    assert msgs[-1].endswith(f"; continue with: {cmd}")
+    assert "kitetow train" not in msgs[-1]
+    with pytest.raises(RunError, match=re.escape(f"has a checkpoint; continue it with: {cmd}")):
+        train_run(run, progress=False, trainer=tr, resume_command=cmd)
+    hint = re.escape(f"already holds a run; continue it with: kitetow train --resume {run}")
+    with pytest.raises(RunError, match=hint):
+        create_run(tr.config, run)

@@ -32,6 +32,7 @@ import json
 import os
 import platform
 import re
+import shlex
 import signal
 import socket
 import subprocess
@@ -154,7 +155,7 @@ def create_run(config: Config, out: Path, command: list[str] | None = None) -> P
     """
     out = Path(out)
     if (out / CONFIG_FILE).exists() or (out / CHECKPOINT_FILE).exists():
-        raise RunError(f"{out}: already holds a run; continue it with --resume {out}")
+        raise RunError(f"{out}: already holds a run; continue it with: {resume_hint(out)}")
     (out / METRICS_DIR).mkdir(parents=True, exist_ok=True)
     dump_config(config, out / CONFIG_FILE)
     meta = {
@@ -337,6 +338,11 @@ def _write_final(run_dir: Path, state: TrainerState) -> None:
     np.savetxt(run_dir / "visits.csv", state.visits, delimiter=",", fmt="%d")
 
 
+def resume_hint(run_dir: str | Path) -> str:
+    """The ``kitetow train`` command that continues the run in ``run_dir``."""
+    return shlex.join(["kitetow", "train", "--resume", str(run_dir)])
+
+
 def train_run(
     run_dir: str | Path,
     *,
@@ -345,6 +351,7 @@ def train_run(
     trainer: Trainer | None = None,
     wind: Any = None,
     log: Any = None,
+    resume_command: str | None = None,
 ) -> RunResult:
     """Train in the run directory ``run_dir`` (made by :func:`create_run`) to the end of its
     budget, checkpointing; with ``resume`` continue from its last checkpoint.
@@ -362,8 +369,13 @@ def train_run(
         Reuse a trainer (must match the run's config) or pass a wind source.
     log
         ``callable(str)`` for one-line messages (default: nothing).
+    resume_command
+        The command that continues this run, named in the messages after an interruption or
+        when a checkpoint exists but ``resume`` is off (default ``kitetow train --resume
+        RUN_DIR``; ``kitetow reproduce`` passes its own command line).
     """
     run_dir = Path(run_dir)
+    how = resume_command if resume_command is not None else resume_hint(run_dir)
     say = log if log is not None else (lambda _msg: None)
     config = load_run_config(run_dir)
     trainer = trainer if trainer is not None else Trainer(config, wind)
@@ -372,7 +384,7 @@ def train_run(
     wall_before = 0.0
     if (run_dir / CHECKPOINT_FILE).exists():
         if not resume:
-            raise RunError(f"{run_dir}: has a checkpoint; continue it with --resume {run_dir}")
+            raise RunError(f"{run_dir}: has a checkpoint; continue it with: {how}")
         state, n_parts, wall_before = _load_checkpoint(run_dir)
         trainer.check_state(state)
         for idx, p in _parts(run_dir):
@@ -454,7 +466,7 @@ def train_run(
         write_status("interrupted")
         say(
             f"interrupted by {signal.Signals(flag.signum).name} at {state.decisions} decisions; "
-            f"continue with: kitetow train --resume {run_dir}"
+            f"continue with: {how}"
         )
         return RunResult(run_dir, "interrupted", state.episodes, state.decisions, wall)
     _write_final(run_dir, state)

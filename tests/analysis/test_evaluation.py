@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -65,3 +66,31 @@ def test_snapshots_selection_and_policies(tmp_path: Path) -> None:
     assert "distilled" in again  # the CSV table, named after its file stem
     with pytest.raises(ValueError, match="no such file"):
         evaluate_run(run, ("best",), settings)
+    _check_q_file_messages(run, settings)
+
+
+def _check_q_file_messages(run: Path, settings: EvalSettings) -> None:
+    """A bad Q table file is named with where it came from: the configuration key, or the
+    command-line option of ``kitetow evaluate``."""
+    from typer.testing import CliRunner
+
+    from kitetow.cli import app
+    from kitetow.rl.sarsa import load_q
+
+    bad = run.parent / "bad.npy"
+    np.save(bad, np.zeros((10, 9)))
+    nan = run.parent / "nan.npy"
+    np.save(nan, np.full((792, 9), np.nan))
+    shape = re.escape(f"sarsa.q_init_path = {str(bad)!r}: Q table has shape (10, 9), expected "
+                      "(792, 9)")  # fmt: skip
+    with pytest.raises(ValueError, match=shape):
+        load_q(bad, 792, 9)
+    with pytest.raises(ValueError, match=re.escape(f"--policy {str(nan)!r}: Q table has non-fin")):
+        load_q(nan, 792, 9, source="--policy")
+    with pytest.raises(ValueError, match=re.escape(f"policy = {str(bad)!r}: Q table has shape")):
+        evaluate_run(run, (str(bad),), settings)
+    res = CliRunner().invoke(app, ["evaluate", str(run), "-p", str(bad), "--no-progress"])
+    assert res.exit_code == 2
+    text = " ".join(res.output.split())  # rich wraps long lines
+    assert f"--policy {str(bad)!r}: Q table has shape (10, 9), expected (792, 9)" in text
+    assert "q_init_path" not in text

@@ -51,6 +51,21 @@ def test_flight_and_timeseries(tiny_eval: xr.Dataset) -> None:
     assert _render(fig) > 0
 
 
+def test_flight_and_timeseries_from_the_fine_flight(tiny_flight: xr.Dataset) -> None:
+    ep = tiny_flight.isel(episode=0)
+    fig = F.flight_figure(ep, window=(2.0, 8.0))
+    assert _render(fig) > 0
+    kite = fig.axes[0].get_lines()[0]
+    assert kite.get_marker() in (None, "None", "")  # no sample markers on a fine path
+    fig = F.timeseries_figure(tiny_flight, 0, transient=(0.0, 5.0), periodic=(5.0, 12.0))
+    assert _render(fig) > 0
+    assert "0.025 s" in fig.get_suptitle()
+    beta_ax = fig.axes[4]  # row 3 (beta), column 1
+    n_fine = beta_ax.get_lines()[0].get_xdata().size
+    n_dec = beta_ax.get_lines()[1].get_xdata().size
+    assert n_fine > 8 * n_dec  # beta inside the decisions, and the observed values as dots
+
+
 def test_visit_map_rule_boxplot_occupancy(tiny_eval: xr.Dataset, tiny_q: np.ndarray) -> None:
     rec = Records.from_dataset(tiny_eval)
     counts = lagged_visits(rec, t_min=0.0)

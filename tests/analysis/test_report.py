@@ -67,3 +67,17 @@ def test_markdown_and_html_with_an_embedded_figure(tmp_path: Path) -> None:
     assert "x &lt; y" in page
     assert "missing figure" in page
     assert 'src="figures/' not in page  # self-contained
+
+
+def test_an_animation_is_linked_and_embedded_as_gif(tmp_path: Path) -> None:
+    from PIL import Image
+
+    (tmp_path / "figures").mkdir()
+    gif = tmp_path / "figures" / "flight.gif"
+    frames = [Image.new("RGB", (8, 8), c) for c in ("red", "blue")]
+    frames[0].save(gif, save_all=True, append_images=frames[1:], duration=100, loop=0)
+    md, ht = R.write_report([R.figure("figures/flight.gif", "the flight")], tmp_path, "t")
+    assert "![the flight](figures/flight.gif)" in md.read_text()
+    page = ht.read_text()
+    data = base64.b64encode(gif.read_bytes()).decode()
+    assert f'src="data:image/gif;base64,{data}"' in page

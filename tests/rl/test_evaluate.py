@@ -10,11 +10,14 @@ import pytest
 from conftest import small_config
 from kitetow.config import Config
 from kitetow.rl.evaluate import (
+    EVAL_STREAM_KEY,
     Policy,
     decisions_per_episode,
     evaluate,
+    flight_episode,
     load_evaluation,
     rule_action,
+    run_episodes,
     save_evaluation,
     summary,
     switch_decision,
@@ -196,3 +199,87 @@ def test_errors_name_the_problem() -> None:
         Policy.fixed_control(cfg, psi_deg=1.0)
     with pytest.raises(ValueError, match="protocol"):
         evaluate(cfg, Policy.random(), n_episodes=1, protocol="other")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("wind_kind", ["constant", "lognoise", "gridded"])
+def test_flight_episode_is_the_evaluation_episode_sampled_finely(wind_kind: str) -> None:
+    """The re-flight for the figures is bit for bit the evaluation's flight, sampled 10 times
+    per decision; only the mean power may differ in the last bits (summed per piece)."""
+    from kitetow.wind import LogNoiseWind
+    from kitetow.wind.gridded import load_gridded
+
+    wind = {
+        "constant": None,
+        "lognoise": LogNoiseWind(2.4, 0.1, (1.5, 0.1, 0.1)),
+        "gridded": load_gridded(Path(__file__).resolve().parents[1] / "data" / "couette_tiny.nc"),
+    }[wind_kind]
+    cfg = small_config()
+    q = np.random.default_rng(1).normal(size=(N_S, 9))
+    for pol in (Policy.learned(q), Policy.random()):
+        ev = evaluate(cfg, pol, n_episodes=3, duration=12.0, seed=5, wind=wind, every=1)
+        fl = flight_episode(cfg, pol, 2, duration=12.0, seed=5, wind=wind, sample_interval=0.025)
+        assert fl.sizes["episode"] == 1
+        assert int(fl["episode"][0]) == 2
+        assert fl.attrs["sample_interval_s"] == pytest.approx(0.025)
+        e, f = ev.isel(episode=2), fl.isel(episode=0)
+        for name in ("distance", "return", "length", "crashed", "duration", "path_length",
+                     "mean_height", "x_final", "y_final", "x0", "i_psi0", "dec_action",
+                     "dec_i_beta", "dec_beta"):  # fmt: skip
+            np.testing.assert_array_equal(f[name].values, e[name].values, err_msg=name)
+        assert float(f["mean_power"]) == pytest.approx(float(e["mean_power"]), rel=1e-12)
+        n = int(e["length"])
+        t_fine = f["time"].values
+        ok = np.isfinite(t_fine)
+        # 10 samples per full decision (the last of a full episode has one physics step)
+        assert ok.sum() <= 10 * n + 1
+        assert ok.sum() >= 10 * (n - 1) + 2
+        assert np.all(np.diff(t_fine[ok]) > 0)
+        idx = np.searchsorted(t_fine[ok], e["time"].values[: n + 1])
+        for name in ("kite_x", "kite_y", "kite_z", "vehicle_x", "tension", "beta", "psi"):
+            np.testing.assert_array_equal(f[name].values[ok][idx], e[name].values[: n + 1],
+                                          err_msg=name)  # fmt: skip
+
+
+def test_flight_episode_sampling_and_errors() -> None:
+    cfg = small_config()
+    pol = Policy.fixed_control(cfg)
+    f = flight_episode(cfg, pol, 0, duration=3.0, seed=0, sample_interval=1e-6)
+    assert f.attrs["sample_interval_s"] == pytest.approx(cfg.integrator.dt)  # every step
+    t = f["time"].values[0]
+    np.testing.assert_allclose(np.diff(t[np.isfinite(t)]), cfg.integrator.dt, atol=1e-6)
+    coarse = flight_episode(cfg, pol, 0, duration=3.0, seed=0, sample_interval=10.0)
+    assert coarse.attrs["sample_interval_s"] == pytest.approx(0.25)  # one per decision
+    with pytest.raises(ValueError, match="sample_interval"):
+        flight_episode(cfg, pol, 0, sample_interval=0.0)
+    with pytest.raises(ValueError, match="episode = -1"):
+        flight_episode(cfg, pol, -1)
+
+
+def test_constant_policy_and_unrecorded_episodes() -> None:
+    cfg = small_config()
+    keep = evaluate(cfg, Policy.constant(4), n_episodes=3, duration=5.0, seed=2)
+    greedy = evaluate(cfg, Policy.learned(_q_keep()), n_episodes=3, duration=5.0, seed=2)
+    for name in ("distance", "return", "dec_action", "kite_z"):
+        np.testing.assert_array_equal(keep[name].values, greedy[name].values)
+    assert np.all(keep["dec_action"].values[keep["dec_action"].values >= 0] == 4)
+    assert Policy.constant(8).describe()["action"] == 8
+    with pytest.raises(ValueError, match="action = 9"):
+        Policy.constant(9)
+    # records for the first episode only: the per-episode results do not change
+    from kitetow._rng import seed_states
+    from kitetow.rl.episode import initial_params
+    from kitetow.wind import make_wind
+
+    ic = initial_params(cfg, 0.0, "random", "random")
+    env_ss, pol_ss = np.random.SeedSequence([2, EVAL_STREAM_KEY]).spawn(2)
+    env, pol = seed_states(env_ss, 3), seed_states(pol_ss, 3)
+    wind = make_wind(cfg.wind)
+    # (the kernels advance the stream states in place: each call gets fresh copies)
+    part = run_episodes(
+        cfg, Policy.random(), wind, ic, env.copy(), pol.copy(), 5.0, n_recorded=1, chunk=2
+    )
+    full = run_episodes(cfg, Policy.random(), wind, ic, env.copy(), pol.copy(), 5.0)
+    np.testing.assert_array_equal(part.ef, full.ef)
+    np.testing.assert_array_equal(part.ei, full.ei)
+    assert part.dec_i.shape[0] == part.traj.shape[0] == 1
+    np.testing.assert_array_equal(part.traj[0], full.traj[0])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import small_config
-from kitetow.rl.policies import rollout
+from kitetow.rl.policies import TRAJ_COLUMNS, rollout
 
 
 def test_fixed_policy_is_reproducible_and_matches_duration() -> None:
@@ -59,3 +59,18 @@ def test_random_policy_and_errors() -> None:
         rollout(cfg, "greedy")
     with pytest.raises(ValueError, match="fixed_action = 9"):
         rollout(cfg, "fixed", fixed_action=9)
+
+
+def test_recorded_trajectory_follows_the_actions() -> None:
+    cfg = small_config()
+    r = rollout(cfg, "random", n_episodes=2, duration=10.0, seed=4, record=True)
+    traj = r["trajectory"]
+    n = int(r["length"][0])
+    assert traj.shape == (n, len(TRAJ_COLUMNS))
+    ia, ip, a = (traj[:, j].astype(int) for j in (4, 5, 7))
+    # the indices after decision k are those after k - 1 moved by action k (clamped)
+    np.testing.assert_array_equal(ia[1:], np.clip(ia[:-1] + a[1:] // 3 - 1, 0, 7))
+    np.testing.assert_array_equal(ip[1:], np.clip(ip[:-1] + a[1:] % 3 - 1, 0, 10))
+    assert np.all(np.diff(traj[:, 0]) > 0)
+    penalty = float(r["return"][0]) - float(traj[:, 8].sum())
+    assert penalty == pytest.approx(-1000.0 if r["crashed"][0] else 0.0, abs=1e-9)

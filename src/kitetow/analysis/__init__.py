@@ -5,6 +5,7 @@
 * :mod:`~kitetow.analysis.policy`: occupancy, the (beta_{t-1}, psi_t) visit map, lagged
   correlations, time at the maximum attack angle;
 * :mod:`~kitetow.analysis.figures`: one function per figure (data in, Figure out);
+* :mod:`~kitetow.analysis.animation`: a GIF of one flight (kite, tether, vehicle, tails, clock);
 * :mod:`~kitetow.analysis.wind`: profiles of the wind for the report;
 * :mod:`~kitetow.analysis.report`: ``report.md`` and a self-contained ``report.html``;
 * :mod:`~kitetow.analysis.reproduce`: the one-command pipeline (``kitetow reproduce``);

@@ -290,9 +290,13 @@ def build_policy(
     q: NDArray[np.float64],
     distilled: DistilledPolicy | None,
     switch_time: float,
+    source: str = "policy",
 ) -> Policy:
     """The policy named ``spec`` (:data:`POLICY_NAMES`) or read from the file ``spec``:
-    a distilled table (``.toml``/``.csv``) or a Q table (``.npy``/``.npz``/other = CSV)."""
+    a distilled table (``.toml``/``.csv``) or a Q table (``.npy``/``.npz``/other = CSV).
+
+    ``source`` names where ``spec`` came from in the errors about a Q table file (e.g. the
+    command-line option ``--policy``; see :func:`kitetow.rl.sarsa.load_q`)."""
     if spec == "learned":
         return Policy.learned(q)
     if spec in ("distilled", "mixed"):
@@ -310,7 +314,7 @@ def build_policy(
     if path.suffix.lower() in (".toml", ".csv") and _is_table(path):
         return load_distilled(path).policy(config, name=path.stem)
     n_s = q.shape[0]
-    return Policy.learned(load_q(path, n_s, q.shape[1]), name=path.stem)
+    return Policy.learned(load_q(path, n_s, q.shape[1], source=source), name=path.stem)
 
 
 def _is_table(path: Path) -> bool:
@@ -400,11 +404,13 @@ def evaluate_run(
     refit: bool = False,
     progress_factory: Callable[[str], Callable[[int, int], None]] | None = None,
     log: Callable[[str], None] | None = None,
+    source: str = "policy",
 ) -> dict[str, xr.Dataset]:
     """Evaluate the named policies (or files) of a run on the same test episodes.
 
     ``distilled`` and ``mixed`` use the run's ``distilled.toml``; when it is missing (or with
     ``refit``) it is fitted first from the learned policy's evaluation (made if needed).
+    ``source`` names where the policy files came from in errors (:func:`build_policy`).
 
     Returns
     -------
@@ -440,7 +446,7 @@ def evaluate_run(
         paths = save_distilled(run_dir, distilled)
         say(f"distilled table -> {paths[0]}")
     for spec in policies:
-        pol = build_policy(spec, config, q, distilled, settings.switch_time)
+        pol = build_policy(spec, config, q, distilled, settings.switch_time, source=source)
         if pol.name in out:
             continue
         out[pol.name] = run(pol)

@@ -7,6 +7,11 @@ data (arrays, datasets, tables) and returns a :class:`matplotlib.figure.Figure`;
   and kite height of one evaluation episode (Fig. 2b);
 * :func:`timeseries_figure`: alpha, psi, beta under a policy, transient and periodic regime
   (Fig. 3);
+
+  both take the finest trajectory they are given: an evaluation episode (samples every 0.5 s,
+  decisions every 0.25 s) or the finely sampled re-flight of
+  :func:`kitetow.rl.evaluate.flight_episode` (0.025 s), which resolves the helix and beta
+  inside the decisions; the animation of a flight is :mod:`kitetow.analysis.animation`;
 * :func:`visit_map_figure`: visits in the (beta_{t-1}, psi_t) plane with the correlation
   (Fig. 4a);
 * :func:`distilled_rule_figure`: the distilled rule as arrows over the (psi, beta) grid, next to
@@ -112,7 +117,8 @@ def flight_figure(
     Parameters
     ----------
     ep
-        One episode of an evaluation dataset (``ds.isel(episode=i)``).
+        One episode of an evaluation dataset (``ds.isel(episode=i)``), best the finely sampled
+        one of :func:`kitetow.rl.evaluate.flight_episode` (no sample markers are drawn then).
     window
         Time window of the 3-D view [s]; default 12 s starting at 1/3 of the episode.
     """
@@ -131,7 +137,8 @@ def flight_figure(
     ax3 = fig.add_subplot(grid[0, 0], projection="3d")
     kx, ky, kz = a["kite_x"][sel], a["kite_y"][sel], a["kite_z"][sel]
     vx, vy = a["vehicle_x"][sel], a["vehicle_y"][sel]
-    ax3.plot(kx, ky, kz, lw=1.0, color="C0", marker=".", ms=2, label="kite")
+    fine = _sample_interval(ep) < 0.1
+    ax3.plot(kx, ky, kz, lw=1.0, color="C0", marker=None if fine else ".", ms=2, label="kite")
     ax3.plot(vx, vy, np.zeros_like(vx), lw=2.0, color="C3", label="vehicle")
     for i in np.linspace(0, kx.size - 1, 6).astype(int):
         ax3.plot([vx[i], kx[i]], [vy[i], ky[i]], [0.0, kz[i]], color="0.6", lw=0.6)
@@ -157,6 +164,16 @@ def flight_figure(
 
 
 # ----------------------------------------------------------------------------- Fig. 3
+def _sample_interval(ds: xr.Dataset) -> float:
+    """Trajectory sampling interval of an evaluation dataset [s] (attribute, else estimated)."""
+    if "sample_interval_s" in ds.attrs:
+        return float(ds.attrs["sample_interval_s"])
+    t = np.asarray(ds["time"].values, dtype=np.float64).ravel()
+    dt = np.diff(t[np.isfinite(t)])
+    dt = dt[dt > 0]
+    return float(np.median(dt)) if dt.size else float("inf")
+
+
 def timeseries_figure(
     ds: xr.Dataset,
     episode: int = 0,
@@ -164,19 +181,39 @@ def timeseries_figure(
     periodic: tuple[float, float] | None = None,
     title: str | None = None,
 ) -> Figure:
-    """Attack angle, bank angle and observed beta at every decision of one episode, in the
-    transient and in a window of the periodic regime (paper Fig. 3)."""
+    """Attack angle, bank angle and beta of one episode, in the transient and in a window of
+    the periodic regime (paper Fig. 3).
+
+    With a trajectory sampled inside the decisions (:func:`kitetow.rl.evaluate.flight_episode`)
+    alpha and psi are drawn from it (constant over each decision interval) and beta as the
+    continuous relative-wind angle, with the values the policy observed at the decisions as
+    dots; otherwise from the per-decision records (the observation at each decision).
+    ``episode`` is a position along the ``episode`` dimension.
+    """
     dt = float(ds.attrs.get("decision_interval_s", 0.25))
-    e = ds.isel(episode=episode)
+    e = ds.isel(episode=episode) if "episode" in ds.dims else ds
     ia = np.asarray(e["dec_i_alpha"].values, dtype=np.int64)
     ok = ia >= 0
     n = int(ok.sum())
     if n < 2:
         raise ValueError(f"timeseries_figure: episode {episode} has fewer than 2 decisions")
-    t = np.arange(n) * dt
-    alpha = ds["alpha_grid"].values[ia[:n]] / DEG
-    psi = ds["psi_grid"].values[np.asarray(e["dec_i_psi"].values[:n], dtype=np.int64)] / DEG
-    beta = np.asarray(e["dec_beta"].values[:n], dtype=np.float64) / DEG
+    t_dec = np.arange(n) * dt
+    beta_dec = np.asarray(e["dec_beta"].values[:n], dtype=np.float64) / DEG
+    fine = _sample_interval(ds) < dt - 1e-9
+    if fine:
+        ts = np.asarray(e["time"].values, dtype=np.float64)
+        keep = np.isfinite(ts)
+        t = ts[keep]
+        alpha = np.asarray(e["alpha"].values, dtype=np.float64)[keep] / DEG
+        psi = np.asarray(e["psi"].values, dtype=np.float64)[keep] / DEG
+        beta = np.asarray(e["beta"].values, dtype=np.float64)[keep] / DEG
+        where = "pre"  # sample j holds the controls of the interval that ends at t_j
+    else:
+        t = np.asarray(t_dec, dtype=np.float64)
+        alpha = ds["alpha_grid"].values[ia[:n]] / DEG
+        psi = ds["psi_grid"].values[np.asarray(e["dec_i_psi"].values[:n], dtype=np.int64)] / DEG
+        beta = beta_dec
+        where = "post"
     if periodic is None:
         t1 = min(max(200.0, t[-1] / 2.0), max(t[-1] - 30.0, 0.0))
         periodic = (t1, t1 + 30.0)
@@ -188,16 +225,25 @@ def timeseries_figure(
         for row, (y, lab) in enumerate(series):
             ax = axes[row, col]
             if row < 2:
-                ax.step(t[sel], y[sel], where="post", color=f"C{row}")
+                ax.step(t[sel], y[sel], where=where, color=f"C{row}")
             else:
-                ax.plot(t[sel], y[sel], color="C2", lw=0.9)
+                ax.plot(t[sel], y[sel], color="C2", lw=0.9, label="β" if fine else None)
+                if fine:
+                    sd = (t_dec >= lo) & (t_dec <= hi)
+                    ax.plot(t_dec[sd], beta_dec[sd], ".", color="k", ms=2.5,
+                            label="observed at the decisions")  # fmt: skip
             if col == 0:
                 ax.set_ylabel(lab)
         axes[0, col].set_title(
             ("transient" if col == 0 else "periodic regime") + f" ({lo:.0f}-{hi:.0f} s)"
         )
         axes[2, col].set_xlabel("time [s]")
-    fig.suptitle(title or f"controls and relative-wind angle, episode {episode}")
+    if fine:
+        axes[2, 1].legend(loc="upper right", fontsize=7)
+    head = f"controls and relative-wind angle, episode {episode}"
+    if fine:
+        head += f" (sampled every {_sample_interval(ds):g} s)"
+    fig.suptitle(title or head)
     return fig
 
 

@@ -1,5 +1,5 @@
 """The reproduction report: ``report.md`` (figures linked) and a self-contained ``report.html``
-(figures embedded as base64 PNG), with a table of this run's numbers next to the paper's
+(figures embedded as base64 PNG, the animation as base64 GIF), with a table of this run's numbers next to the paper's
 (spec 4.2).
 
 The report is built from a list of blocks (heading, paragraph, table, figure, preformatted),
@@ -69,7 +69,7 @@ def table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> Block:
 
 
 def figure(path: str | Path, caption: str) -> Block:
-    """A figure (PNG path relative to the report) with its caption."""
+    """A figure (PNG or GIF path relative to the report) with its caption."""
     return Block("figure", caption, path=str(path))
 
 
@@ -119,9 +119,13 @@ def _inline(text: str) -> str:
     return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", t)
 
 
+#: Image types of figure files, by suffix (embedded as data URLs).
+_MIME = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg", ".svg": "image/svg+xml"}
+
+
 def to_html(blocks: Sequence[Block], base: str | Path, title: str = "kitetow report") -> str:
     """Render the blocks as one self-contained HTML page; figures (relative to ``base``) are
-    embedded as base64 PNG."""
+    embedded as base64 data URLs (PNG, or GIF for animations)."""
     base = Path(base)
     body: list[str] = []
     for b in blocks:
@@ -144,7 +148,8 @@ def to_html(blocks: Sequence[Block], base: str | Path, title: str = "kitetow rep
             p = base / b.path
             if p.exists():
                 data = base64.b64encode(p.read_bytes()).decode("ascii")
-                img = f'<img alt="{html.escape(b.text)}" src="data:image/png;base64,{data}">'
+                mime = _MIME.get(p.suffix.lower(), "image/png")
+                img = f'<img alt="{html.escape(b.text)}" src="data:{mime};base64,{data}">'
             else:
                 img = f"<p><i>missing figure {html.escape(b.path)}</i></p>"
             body.append(f"<figure>{img}<figcaption>{_inline(b.text)}</figcaption></figure>")

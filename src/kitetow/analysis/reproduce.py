@@ -6,6 +6,7 @@ output folder::
     <out>/config.toml        the configuration used (also in run/config.toml)
     <out>/run/               the training run directory (kitetow.runs), with eval/ and distilled.*
     <out>/figures/*.png|pdf  the figures (kitetow.analysis.figures)
+    <out>/figures/flight.gif an animation of one test flight (kitetow.analysis.animation)
     <out>/results.json       every number of the report, the timings and the settings
     <out>/report.md, report.html
 
@@ -34,10 +35,11 @@ from __future__ import annotations
 
 import json
 import math
+import shlex
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -47,6 +49,9 @@ import xarray as xr
 from kitetow.config import Config, dump_config, load_config, parse_config
 from kitetow.constants import DEG
 
+#: Length of the animated flight [s] (from the start of the flight figure's window).
+ANIMATION_S = 20.0
+
 WindChoice = Literal["constant", "lognoise", "synthetic", "couette"]
 WIND_CHOICES: tuple[str, ...] = ("constant", "lognoise", "synthetic", "couette")
 POLICY_ORDER: tuple[str, ...] = ("learned", "distilled", "mixed", "fixed", "random")
@@ -54,7 +59,7 @@ POLICY_ORDER: tuple[str, ...] = ("learned", "distilled", "mixed", "fixed", "rand
 
 @dataclass(frozen=True)
 class Scale:
-    """Budgets and settings of one reproduction scale.
+    """Budgets and settings of one reproduction scale; the defaults are the paper's.
 
     Attributes
     ----------
@@ -91,69 +96,51 @@ class Scale:
     """
 
     name: str
-    budget: int
-    n_envs: int
-    train_duration: float
-    random_init: bool
-    eval_episodes: int
-    eval_duration: float
-    protocol: Literal["random", "paper"]
-    wind: WindChoice
-    couette_preset: str
-    synthetic_preset: str
+    budget: int = 600_000_000
+    n_envs: int = 1
+    train_duration: float = 350.0
+    random_init: bool = False
+    eval_episodes: int = 166
+    eval_duration: float = 600.0
+    protocol: Literal["random", "paper"] = "paper"
+    wind: WindChoice = "couette"
+    couette_preset: str = "default"
+    synthetic_preset: str = "default"
     every: int = 2
-    checkpoint_every_episodes: int = 2000
+    checkpoint_every_episodes: int = 10_000
     select_snapshots: bool = False
     validation_episodes: int = 20
 
 
+# The defaults of Scale are the paper's settings; quick changes the budgets, the wind and the
+# test protocol; smoke is quick with tiny budgets.
+_QUICK = Scale(
+    name="quick",
+    budget=6_000_000,
+    n_envs=2,
+    random_init=True,
+    eval_episodes=50,
+    protocol="random",
+    wind="constant",
+    couette_preset="quick",
+    synthetic_preset="small",
+    checkpoint_every_episodes=2000,
+    select_snapshots=True,
+    validation_episodes=12,
+)
 SCALES: dict[str, Scale] = {
-    "smoke": Scale(
+    "smoke": replace(
+        _QUICK,
         name="smoke",
         budget=20_000,
-        n_envs=2,
         train_duration=20.0,
-        random_init=True,
         eval_episodes=4,
         eval_duration=60.0,
-        protocol="random",
-        wind="constant",
-        couette_preset="quick",
-        synthetic_preset="small",
         checkpoint_every_episodes=500,
-        select_snapshots=True,
         validation_episodes=2,
     ),
-    "quick": Scale(
-        name="quick",
-        budget=6_000_000,
-        n_envs=2,
-        train_duration=350.0,
-        random_init=True,
-        eval_episodes=50,
-        eval_duration=600.0,
-        protocol="random",
-        wind="constant",
-        couette_preset="quick",
-        synthetic_preset="small",
-        checkpoint_every_episodes=2000,
-        select_snapshots=True,
-        validation_episodes=12,
-    ),
-    "paper": Scale(
-        name="paper",
-        budget=600_000_000,
-        n_envs=1,
-        train_duration=350.0,
-        random_init=False,
-        eval_episodes=166,
-        eval_duration=600.0,
-        protocol="paper",
-        wind="couette",
-        couette_preset="default",
-        synthetic_preset="default",
-        checkpoint_every_episodes=10000,
-    ),
+    "quick": _QUICK,
+    "paper": Scale(name="paper"),
 }
 
 
@@ -284,8 +271,14 @@ def reproduce(
     seed: int = 0,
     progress: bool = True,
     log: Callable[[str], None] | None = None,
+    animation: bool = True,
+    flight_dt: float | None = None,
 ) -> dict[str, Any]:
     """Run the whole pipeline into ``out`` and return the results (also ``results.json``).
+
+    ``animation`` writes ``figures/flight.gif``; ``flight_dt`` is the sampling interval [s] of
+    the re-flown test episode behind the flight figures and the animation
+    (:func:`kitetow.rl.evaluate.flight_episode`; default 0.025 s).
 
     Raises
     ------
@@ -326,8 +319,9 @@ def reproduce(
         )
         if not done:
             resume = (run_dir / "checkpoint.npz").exists()
+            command = reproduce_command(out, scale, wind, seed)
             if not resume and not (run_dir / "config.toml").exists():
-                create_run(cfg, run_dir, command=["kitetow", "reproduce", "--scale", scale])
+                create_run(cfg, run_dir, command=command)
             if progress:
                 rep.say("compiling the kernels (about 30-90 s on a fresh install) ...")
             trainer = None
@@ -339,10 +333,9 @@ def reproduce(
                 )
             res = train_run(
                 run_dir, resume=resume, progress=progress, trainer=trainer, wind=source,
-                log=rep.say,
+                log=rep.say, resume_command=shlex.join(command),
             )  # fmt: skip
             if res.status != "complete":
-                rep.say(f"training {res.status}; run the same command again to continue")
                 return {"status": res.status, "run_dir": str(run_dir)}
     if sc.select_snapshots:
         from kitetow.analysis.evaluation import (
@@ -370,12 +363,22 @@ def reproduce(
     results = analyze(
         run_dir, out, protocol=sc.protocol, every=sc.every, wind=source, reporter=rep,
         extra={"scale": scale, "wind": choice, "scale_settings": asdict(sc),
-               "selection": selection}, write=False,
+               "selection": selection}, write=False, animation=animation, flight_dt=flight_dt,
     )  # fmt: skip
     results["timings_s"] = {k: round(v, 2) for k, v in rep.timings.items()}
     results["wall_time_s"] = round(time.perf_counter() - t_start, 1)
     write_outputs(results, out, rep)
     return results
+
+
+def reproduce_command(out: str | Path, scale: str, wind: str | None, seed: int) -> list[str]:
+    """The ``kitetow reproduce`` command line that makes (and continues) this reproduction."""
+    cmd = ["kitetow", "reproduce", "--scale", scale, "--out", str(out)]
+    if wind is not None:
+        cmd += ["--wind", wind]
+    if seed != 0:
+        cmd += ["--seed", str(seed)]
+    return cmd
 
 
 def write_outputs(results: dict[str, Any], out: Path, rep: Any = None) -> tuple[Path, Path]:
@@ -405,9 +408,13 @@ def analyze(
     progress: bool = True,
     log: Callable[[str], None] | None = None,
     write: bool = True,
+    animation: bool = True,
+    flight_dt: float | None = None,
 ) -> dict[str, Any]:
-    """Evaluate a trained run (learned, distilled, mixed, baselines), make the figures and the
-    report in ``out``; returns the results (also ``out/results.json``)."""
+    """Evaluate a trained run (learned, distilled, mixed, baselines), make the figures (and,
+    with ``animation``, ``figures/flight.gif``; the flight is re-flown sampled every
+    ``flight_dt`` seconds) and the report in ``out``; returns the results (also
+    ``out/results.json``)."""
     from kitetow.analysis.evaluation import EvalSettings, evaluate_run
     from kitetow.runs import load_run_config
 
@@ -429,7 +436,10 @@ def analyze(
     with rep.step("analysis and figures"):
         results = _numbers(run_dir, cfg, evals, settings)
         results.update(extra or {})
-        results["figures"] = make_figures(run_dir, out / "figures", cfg, evals, results, wind)
+        results["figures"] = make_figures(
+            run_dir, out / "figures", cfg, evals, results, wind, animation=animation,
+            flight_dt=flight_dt,
+        )  # fmt: skip
     if write:
         write_outputs(results, out, rep)
     return results
@@ -546,8 +556,15 @@ def make_figures(
     evals: dict[str, xr.Dataset],
     results: dict[str, Any],
     wind: Any,
+    *,
+    animation: bool = True,
+    flight_dt: float | None = None,
 ) -> dict[str, str]:
-    """Render and save every figure; returns name -> PNG path."""
+    """Render and save every figure; returns name -> PNG path (``animation`` -> the GIF).
+
+    The flight figures and the animation show one test episode of the learned policy flown
+    again by the evaluation kernel with its trajectory sampled every ``flight_dt`` seconds
+    (:func:`kitetow.rl.evaluate.flight_episode`): the same flight as in the evaluation."""
     from kitetow.analysis import figures as F
     from kitetow.analysis.evaluation import TRANSIENT_S, learned_q, load_run_distilled
     from kitetow.analysis.policy import Records, greedy_moves, lagged_visits
@@ -572,22 +589,37 @@ def make_figures(
     results["figure_episode"] = ep
     dur = float(learned["duration"].values[ep])
     win = (min(TRANSIENT_S * 2, dur / 3), min(TRANSIENT_S * 2, dur / 3) + 30.0)
-    # the figure episode again, sampled at every decision (the stored trajectories are decimated)
-    from kitetow.rl.evaluate import Policy, evaluate
+    # the figure episode again, sampled inside the decisions (the stored samples are decimated)
+    from kitetow.rl.evaluate import FLIGHT_SAMPLE_INTERVAL, Policy, flight_episode
 
-    fine = evaluate(
-        cfg, Policy.learned(learned_q(run_dir)), n_episodes=ep + 1,
+    fine = flight_episode(
+        cfg, Policy.learned(learned_q(run_dir)), ep,
         duration=float(learned.attrs["duration_s"]), seed=int(learned.attrs["seed"]),
-        protocol=str(learned.attrs["protocol"]), wind=wind, every=1,  # type: ignore[arg-type]
-    ).isel(episode=ep)  # fmt: skip
+        protocol=str(learned.attrs["protocol"]), wind=wind,  # type: ignore[arg-type]
+        sample_interval=FLIGHT_SAMPLE_INTERVAL if flight_dt is None else flight_dt,
+    )  # fmt: skip
+    dt_fine = float(fine.attrs["sample_interval_s"])
+    results["flight_sample_interval_s"] = dt_fine
+    results["eval_sample_interval_s"] = float(
+        learned.attrs.get("sample_every_decisions", 2) * cfg.control.decision_interval
+    )
+    head = f"learned policy, test episode {ep}"
     save("flight", F.flight_figure(
-        fine, window=(win[0], min(win[0] + 12.0, dur)),
-        title=f"learned policy, test episode {ep}",
+        fine.isel(episode=0), window=(win[0], min(win[0] + 12.0, dur)), title=head,
     ))  # fmt: skip
     save("timeseries", F.timeseries_figure(
-        learned, ep, transient=(0.0, min(40.0, dur)),
-        periodic=(win[0], min(win[0] + 30.0, dur)), title=f"learned policy, test episode {ep}",
+        fine, 0, transient=(0.0, min(40.0, dur)), periodic=(win[0], min(win[0] + 30.0, dur)),
+        title=f"{head} (sampled every {dt_fine:g} s)",
     ))  # fmt: skip
+    if animation:
+        from kitetow.analysis.animation import flight_animation
+
+        info = flight_animation(
+            fine.isel(episode=0), fig_dir / "flight.gif",
+            window=(win[0], min(win[0] + ANIMATION_S, dur)), title=head,
+        )  # fmt: skip
+        paths["animation"] = info["path"]
+        results["animation"] = {k: v for k, v in info.items() if k != "path"}
     rec = Records.from_dataset(learned)
     counts = lagged_visits(rec, t_min=TRANSIENT_S, lag=1)
     if counts.sum() == 0:
@@ -736,11 +768,30 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
                 ],
             ),
         ]
-    blocks += [R.h2("Flight"), R.figure(rel("flight"), "One test episode of the learned "
-               "policy: 3-D paths in a 12 s window (sampled at every decision, 0.25 s), top view, "
-               "kite height, tether tension (Fig. 2b)."),
-               R.figure(rel("timeseries"), "α, ψ and β under the learned policy: transient "
-               "and periodic regime (Fig. 3).")]  # fmt: skip
+    dt_fine = results.get("flight_sample_interval_s")
+    fine = f"every {dt_fine:g} s" if dt_fine else "finely"
+    dt_eval = results.get("eval_sample_interval_s", 0.5)
+    blocks += [
+        R.h2("Flight"),
+        R.para(
+            f"Test episode {results.get('figure_episode', '-')} of the learned policy, flown "
+            "again by the evaluation kernel (same initial conditions, wind and decisions) with "
+            f"its trajectory sampled {fine} of physics instead of the evaluation's "
+            f"{dt_eval:g} s."
+        ),
+        R.figure(rel("flight"), "3-D paths of kite and vehicle in a 12 s window (the helix), "
+                 "top view of the whole episode, kite height and tether tension (Fig. 2b)."),
+        R.figure(rel("timeseries"), "α and ψ (constant over each 0.25 s decision) and β "
+                 "(continuous; dots: the values the policy observed at its decisions) under the "
+                 "learned policy, transient and periodic regime (Fig. 3)."),
+    ]  # fmt: skip
+    if "animation" in figs:
+        an_info = results.get("animation", {})
+        w = an_info.get("window_s", [0.0, 0.0])
+        blocks.append(R.figure(rel("animation"), f"Animation of the same flight, {w[0]:.0f}-"
+                               f"{w[1]:.0f} s at {an_info.get('speed', 1.0):.2g}x real time "
+                               "(`figures/flight.gif`): kite, tether and vehicle, trailing "
+                               "tails, the view moving with the vehicle."))  # fmt: skip
     an = results["analysis"]
     corr = an.get("correlation", {})
     blocks += [
@@ -780,7 +831,8 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
     blocks.append(
         R.para(
             "Files: `run/` (training run: config, metrics, Q table; `run/eval/*.nc` per-policy test "
-            "episodes), `figures/` (PNG and PDF), `results.json` (every number above)."
+            "episodes), `figures/` (PNG and PDF, `flight.gif`), `results.json` (every number "
+            "above)."
         )
     )
     return blocks

@@ -86,7 +86,7 @@ def evaluate_cmd(
         with rep.bars() as factory:
             evals = evaluate_run(
                 run, names, settings, fit_method=cast(Any, method), progress_factory=factory,
-                log=console.print,
+                log=console.print, source="--policy",
             )  # fmt: skip
     except (ConfigError, RunError, ValueError, FileNotFoundError) as err:
         raise _fail(err) from None
@@ -145,6 +145,9 @@ def analyze_cmd(
     length: Annotated[float | None, typer.Option(help="test episode length [s]")] = None,
     protocol: Annotated[str, typer.Option(help=_PROTOCOL_HELP)] = "random",
     progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
+    animation: Annotated[
+        bool, typer.Option(help="write figures/flight.gif, an animation of one test flight")
+    ] = True,
 ) -> None:
     """Evaluate learned, distilled, mixed, fixed and random policies; figures and report."""
     from kitetow.analysis.reproduce import analyze
@@ -156,7 +159,7 @@ def analyze_cmd(
     dest = out if out is not None else run / "report"
     try:
         analyze(run, dest, episodes=episodes, duration=length, protocol=cast(Any, protocol),
-                progress=progress, log=console.print)  # fmt: skip
+                progress=progress, log=console.print, animation=animation)  # fmt: skip
     except (ConfigError, RunError, ValueError, FileNotFoundError) as err:
         raise _fail(err) from None
     except KeyboardInterrupt:

@@ -30,6 +30,16 @@ def reproduce_cmd(
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/reproduce"),
     seed: Annotated[int, typer.Option(help="the one seed of the run")] = 0,
     progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
+    animation: Annotated[
+        bool, typer.Option(help="write figures/flight.gif, an animation of one test flight")
+    ] = True,
+    flight_dt: Annotated[
+        float,
+        typer.Option(
+            help="sampling interval of the re-flown test episode behind the flight figures "
+            "and the animation [s of physics]"
+        ),
+    ] = 0.025,
 ) -> None:
     """Wind -> train -> evaluate -> distil -> mixed -> figures -> report (OUT/report.html).
 
@@ -40,7 +50,10 @@ def reproduce_cmd(
     from kitetow.runs import RunError
 
     try:
-        res = reproduce(out, scale, wind, seed=seed, progress=progress, log=console.print)
+        res = reproduce(
+            out, scale, wind, seed=seed, progress=progress, log=console.print,
+            animation=animation, flight_dt=flight_dt,
+        )  # fmt: skip
     except (ReproduceError, ConfigError, RunError, ValueError, ImportError) as err:
         console.print(f"[red]{err}[/red]")
         raise typer.Exit(2) from None

@@ -11,7 +11,12 @@ A policy (:class:`Policy`) is one of
 * ``mixed``: greedy for the decisions that start before ``switch_time``, the rule afterwards
   (spec 4.1: decision k uses the first policy while k < floor(switch_time / dt_dec) + 1, i.e.
   401 decisions for 100 s);
-* ``random``: a uniform action at every decision.
+* ``random``: a uniform action at every decision;
+* ``constant``: the same action at every decision (:mod:`kitetow.rl.policies`' ``fixed``).
+
+**One rollout.** Every evaluation of a fixed policy in the package (:func:`evaluate`,
+:func:`flight_episode`, :func:`kitetow.rl.policies.rollout`) runs the one compiled episode
+loop :func:`play_episode` through :func:`run_episodes`.
 
 **Test episodes** differ from training (:func:`evaluate`): the vehicle start is drawn from
 ``config.initial`` ranges, alpha0 and psi0 are uniformly random grid values, and with
@@ -27,7 +32,9 @@ number of threads or on how the episodes are split into chunks.
 
 **Records** (per episode, per decision and a decimated trajectory) are written by the compiled
 kernel into preallocated arrays; :func:`evaluate` returns them as one :class:`xarray.Dataset`
-(saved as netCDF by :func:`save_evaluation`). All quantities SI (m, s, rad, N, W).
+(saved as netCDF by :func:`save_evaluation`). :func:`flight_episode` re-flies one test episode
+with its trajectory sampled inside the decisions (every 0.025 s by default), for figures and
+animations. All quantities SI (m, s, rad, N, W).
 """
 
 from __future__ import annotations
@@ -48,7 +55,7 @@ from kitetow import __version__
 from kitetow._jit import njit, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
-from kitetow.physics.decision import N_ACTIONS, run_decision
+from kitetow.physics.decision import N_ACTIONS, apply_action, integrate_interval, run_decision
 from kitetow.physics.integrators import get_integrator
 from kitetow.physics.layout import (
     CRASHED,
@@ -60,6 +67,8 @@ from kitetow.physics.layout import (
     O_DY,
     O_KZ,
     O_MEAN_POWER,
+    O_N_STEPS,
+    P_N_SUB,
     RUNNING,
     S_IALPHA,
     S_IPSI,
@@ -87,12 +96,14 @@ POLICY_GREEDY = 0
 POLICY_RULE = 1
 POLICY_MIXED = 2
 POLICY_RANDOM = 3
+POLICY_CONSTANT = 4
 #: Policy kinds -> kernel codes.
 POLICY_KINDS: dict[str, int] = {
     "greedy": POLICY_GREEDY,
     "rule": POLICY_RULE,
     "mixed": POLICY_MIXED,
     "random": POLICY_RANDOM,
+    "constant": POLICY_CONSTANT,
 }
 
 Protocol = Literal["random", "paper"]
@@ -155,6 +166,15 @@ EI_LEN, EI_CRASHED, EI_NONFINITE, EI_FALLBACK, EI_ALPHA0, EI_PSI0 = range(N_EI)
 
 
 # ----------------------------------------------------------------------------- compiled kernels
+#: Policy parameter vector (int64) of the kernels: kind, attack-angle target of a rule (-1 hold),
+#: first decision of the rule in a mixed policy, action of a constant policy.
+PI_KIND, PI_ALPHA_TARGET, PI_SWITCH, PI_ACTION = range(4)
+N_PI = 4
+#: Per-decision float record of the kernel: observed beta [rad] and the decision's reward [m].
+DF_BETA, DF_REWARD = range(2)
+N_DF = 2
+
+
 @njit
 def rule_action(
     i_alpha: int, i_psi: int, i_beta: int, psi_target: np.ndarray, alpha_target: int
@@ -181,11 +201,9 @@ def rule_action(
 
 @njit
 def choose_action(
-    kind: int,
+    pol: np.ndarray,
     q: np.ndarray,
     psi_target: np.ndarray,
-    alpha_target: int,
-    switch_decision: int,
     k: int,
     i_alpha: int,
     i_psi: int,
@@ -194,11 +212,14 @@ def choose_action(
     n_beta: int,
     prng: np.ndarray,
 ) -> int:
-    """Action of policy ``kind`` (``POLICY_*``) at decision ``k`` of an episode."""
+    """Action of the policy ``pol`` (``PI_*`` vector, kind ``POLICY_*``) at decision ``k``."""
+    kind = pol[PI_KIND]
     if kind == POLICY_RANDOM:
         return random_index(prng, N_ACTIONS)
-    if kind == POLICY_RULE or (kind == POLICY_MIXED and k >= switch_decision):
-        return rule_action(i_alpha, i_psi, i_beta, psi_target, alpha_target)
+    if kind == POLICY_CONSTANT:
+        return pol[PI_ACTION]
+    if kind == POLICY_RULE or (kind == POLICY_MIXED and k >= pol[PI_SWITCH]):
+        return rule_action(i_alpha, i_psi, i_beta, psi_target, pol[PI_ALPHA_TARGET])
     return greedy(q, flat_index(i_alpha, i_psi, i_beta, n_psi, n_beta))
 
 
@@ -219,33 +240,91 @@ def _sample(tr: np.ndarray, s: np.ndarray, alpha: np.ndarray, psi: np.ndarray, b
 
 
 @njit
-def _episode(
-    kind: int,
-    q: np.ndarray,
-    psi_target: np.ndarray,
-    alpha_target: int,
-    switch_decision: int,
+def sampled_decision(
+    s: np.ndarray,
     p: np.ndarray,
     cl: np.ndarray,
     cd: np.ndarray,
     alpha: np.ndarray,
     psi: np.ndarray,
+    action: int,
+    n_samples: int,
     step: Any,
     wind: Any,
     wdata: Any,
-    edges: np.ndarray,
-    rp: np.ndarray,
-    ic: np.ndarray,
+    rng: np.ndarray,
+    out: np.ndarray,
+    traj: np.ndarray,
+    rec: int,
+) -> tuple[int, int]:
+    """:func:`~kitetow.physics.decision.run_decision`, recording ``n_samples`` trajectory
+    samples into ``traj[rec:]`` along the interval; returns (status, next free row).
+
+    The interval's ``P_N_SUB`` physics steps are integrated by the same
+    :func:`~kitetow.physics.decision.integrate_interval` in ``n_samples`` pieces (as even as
+    the step count allows, ``1 <= n_samples <= P_N_SUB``); the state only passes through the
+    state array between pieces, so the flight is bit for bit the one of ``run_decision``.
+    ``out`` then describes the whole interval; its mean power (and the episode's work) is
+    summed per piece, so it may differ from ``run_decision``'s in the last bits. A non-finite
+    state is detected at the end of a piece instead of the end of the interval.
+    """
+    apply_action(s, action, cl.shape[0], psi.shape[0])
+    ia = int(s[S_IALPHA])
+    ip = int(s[S_IPSI])
+    n_sub = int(p[P_N_SUB])
+    x_start = s[S_VX]
+    y_start = s[S_VY]
+    done = 0
+    work = 0.0
+    status = RUNNING
+    j = 0
+    while status == RUNNING and done < n_sub:
+        j += 1
+        n = (j * n_sub) // n_samples - done
+        status = integrate_interval(s, p, cl[ia], cd[ia], psi[ip], n, step, wind, wdata, rng, out)
+        n_done = int(out[O_N_STEPS])
+        done += n_done
+        work += out[O_MEAN_POWER] * n_done
+        if rec < traj.shape[0]:
+            _sample(traj[rec], s, alpha, psi, out[O_BETA], out[O_MEAN_POWER])
+            rec += 1
+    out[O_N_STEPS] = done
+    out[O_DX] = s[S_VX] - x_start
+    out[O_DY] = s[S_VY] - y_start
+    out[O_MEAN_POWER] = work / done if done > 0 else 0.0
+    return status, rec
+
+
+@njit
+def play_episode(
+    pol: np.ndarray,
+    q: np.ndarray,
+    psi_target: np.ndarray,
+    tabs: Any,
+    step: Any,
+    wind: Any,
+    wdata: Any,
     rng: np.ndarray,
     prng: np.ndarray,
     every: int,
+    fine: int,
     ef: np.ndarray,
     ei: np.ndarray,
     dec_i: np.ndarray,
-    dec_beta: np.ndarray,
+    dec_f: np.ndarray,
     traj: np.ndarray,
 ) -> None:
-    """One test episode; fills its rows of the per-episode, per-decision and trajectory arrays."""
+    """One episode of a fixed policy: the only rollout loop of the package's evaluations.
+
+    ``tabs`` = (p, cl, cd, alpha, psi, beta_edges, reward params, initial-condition params).
+    Fills the episode's rows of the per-episode (``ef``, ``ei``) and per-decision (``dec_i``,
+    ``dec_f``; as many decisions as they have rows) records and the trajectory ``traj``:
+    sample 0 at t = 0, then, with ``fine = 0``, every ``every`` decisions and the final state,
+    or, with ``fine > 0``, ``fine`` samples per decision interval (:func:`sampled_decision`).
+    ``rng`` is the environment's stream (initial state, wind noise), ``prng`` the policy's
+    (random actions; may be the same array).
+    """
+    p, cl, cd, alpha, psi, edges, rp, ic = tabs
     n_alpha = cl.shape[0]
     n_psi = psi.shape[0]
     n_beta = edges.shape[0] - 1
@@ -260,8 +339,10 @@ def _episode(
     ef[EF_Y0] = y0
     ef[EF_T0] = s[S_WIND_T0]
     beta = 0.0  # at rest no step has run: sin(beta) = 0 (see kitetow.rl.spaces)
-    _sample(traj[0], s, alpha, psi, beta, 0.0)
-    rec = 1
+    rec = 0
+    if n_rec > 0:
+        _sample(traj[0], s, alpha, psi, beta, 0.0)
+        rec = 1
     ret = 0.0
     path = 0.0
     zsum = 0.0
@@ -271,22 +352,27 @@ def _episode(
         ia = int(s[S_IALPHA])
         ip = int(s[S_IPSI])
         ib = beta_bin(beta, edges)
-        a = choose_action(
-            kind, q, psi_target, alpha_target, switch_decision, k, ia, ip, ib, n_psi, n_beta, prng
-        )
+        a = choose_action(pol, q, psi_target, k, ia, ip, ib, n_psi, n_beta, prng)
+        if fine > 0:
+            status, rec = sampled_decision(
+                s, p, cl, cd, alpha, psi, a, fine, step, wind, wdata, rng, out, traj, rec
+            )
+        else:
+            status = run_decision(s, p, cl, cd, psi, a, step, wind, wdata, rng, out)
+        r = decision_reward(out, rp)
         if k < n_dec:
             dec_i[k, 0] = ia
             dec_i[k, 1] = ip
             dec_i[k, 2] = ib
             dec_i[k, 3] = a
-            dec_beta[k] = beta
-        status = run_decision(s, p, cl, cd, psi, a, step, wind, wdata, rng, out)
-        ret += decision_reward(out, rp)
+            dec_f[k, DF_BETA] = beta
+            dec_f[k, DF_REWARD] = r
+        ret += r
         path += np.sqrt(out[O_DX] ** 2 + out[O_DY] ** 2)
         zsum += out[O_KZ]
         beta = out[O_BETA]
         k += 1
-        if (k % every == 0 or status != RUNNING) and rec < n_rec:
+        if fine == 0 and (k % every == 0 or status != RUNNING) and rec < n_rec:
             _sample(traj[rec], s, alpha, psi, beta, out[O_MEAN_POWER])
             rec += 1
     t_end = s[S_T]
@@ -308,38 +394,30 @@ def _episode(
 
 
 @njit_parallel
-def _evaluate_batch(
-    kind: int,
+def play_batch(
+    pol: np.ndarray,
     q: np.ndarray,
     psi_target: np.ndarray,
-    alpha_target: int,
-    switch_decision: int,
-    p: np.ndarray,
-    cl: np.ndarray,
-    cd: np.ndarray,
-    alpha: np.ndarray,
-    psi: np.ndarray,
+    tabs: Any,
     step: Any,
     wind: Any,
     wdata: Any,
-    edges: np.ndarray,
-    rp: np.ndarray,
-    ic: np.ndarray,
     env_rng: np.ndarray,
     pol_rng: np.ndarray,
     every: int,
+    fine: int,
     ef: np.ndarray,
     ei: np.ndarray,
     dec_i: np.ndarray,
-    dec_beta: np.ndarray,
+    dec_f: np.ndarray,
     traj: np.ndarray,
 ) -> None:
-    """One episode per row of ``env_rng``, in parallel over the cores (numba ``prange``)."""
+    """:func:`play_episode` for each row of ``env_rng`` (and of every record array), in
+    parallel over the cores (numba ``prange``)."""
     for i in prange(env_rng.shape[0]):
-        _episode(
-            kind, q, psi_target, alpha_target, switch_decision, p, cl, cd, alpha, psi, step,
-            wind, wdata, edges, rp, ic, env_rng[i], pol_rng[i], every, ef[i], ei[i], dec_i[i],
-            dec_beta[i], traj[i],
+        play_episode(
+            pol, q, psi_target, tabs, step, wind, wdata, env_rng[i], pol_rng[i], every, fine,
+            ef[i], ei[i], dec_i[i], dec_f[i], traj[i],
         )  # fmt: skip
 
 
@@ -362,6 +440,8 @@ class Policy:
         Target attack-angle index of the rule, -1 = hold the current one.
     switch_time
         ``mixed``: the greedy policy decides while the decision starts before this time [s].
+    action
+        ``constant``: the action taken at every decision (0..8, 4 = keep alpha and psi).
     meta
         Free-form JSON-serialisable description (stored in the evaluation file).
     """
@@ -372,6 +452,7 @@ class Policy:
     psi_target: NDArray[np.int64] | None = None
     alpha_target: int = -1
     switch_time: float = 0.0
+    action: int = 4
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -385,6 +466,10 @@ class Policy:
             raise ValueError(f"policy {self.name!r}: kind {self.kind!r} needs psi_target")
         if not math.isfinite(self.switch_time) or self.switch_time < 0:
             raise ValueError(f"policy {self.name!r}: switch_time = {self.switch_time} s")
+        if not 0 <= self.action < N_ACTIONS:
+            raise ValueError(
+                f"policy {self.name!r}: action = {self.action}: must be in [0, {N_ACTIONS})"
+            )
 
     @classmethod
     def learned(cls, q: NDArray[np.float64], name: str = "learned") -> Policy:
@@ -435,6 +520,11 @@ class Policy:
         return cls(name, "random")
 
     @classmethod
+    def constant(cls, action: int = 4, name: str = "constant") -> Policy:
+        """The action ``action`` (0..8) at every decision (4 = keep alpha and psi)."""
+        return cls(name, "constant", action=int(action))
+
+    @classmethod
     def fixed_control(
         cls, config: Config, alpha_deg: float | None = None, psi_deg: float = 0.0,
         name: str = "fixed",
@@ -462,6 +552,8 @@ class Policy:
             d["alpha_target_index"] = self.alpha_target
         if self.kind == "mixed":
             d["switch_time_s"] = self.switch_time
+        if self.kind == "constant":
+            d["action"] = self.action
         if self.meta:
             d["meta"] = self.meta
         return d
@@ -509,6 +601,144 @@ def _check_policy(policy: Policy, space: ObservationSpace) -> None:
                 f"policy {policy.name!r}: alpha_target = {policy.alpha_target} outside "
                 f"[-1, {space.n_alpha})"
             )
+
+
+@dataclass
+class EpisodeRecords:
+    """Raw records of :func:`run_episodes` (float64/int arrays, one row per episode).
+
+    ``ef`` (n, :data:`N_EF`) and ``ei`` (n, :data:`N_EI`) per episode (:data:`EPISODE_FLOAT`,
+    :data:`EPISODE_INT`); ``dec_i`` (n_rec, n_dec, 4) int8 (:data:`DECISION_INT`, -1 after the
+    end) and ``dec_f`` (n_rec, n_dec, :data:`N_DF`) (observed beta [rad], reward [m], NaN after
+    the end) per decision; ``traj`` (n_rec, n_samples, :data:`N_TR`) (:data:`TRAJ_FLOAT`, NaN
+    after the end), for the first ``n_rec`` episodes.
+    """
+
+    ef: NDArray[np.float64]
+    ei: NDArray[np.int64]
+    dec_i: NDArray[np.int8]
+    dec_f: NDArray[np.float64]
+    traj: NDArray[np.float64]
+
+
+def run_episodes(
+    config: Config,
+    policy: Policy,
+    wind: Any,
+    ic: NDArray[np.float64],
+    env_rng: NDArray[np.uint64],
+    pol_rng: NDArray[np.uint64],
+    duration: float,
+    *,
+    every: int = 2,
+    fine: int = 0,
+    n_recorded: int | None = None,
+    chunk: int = 8,
+    progress: Callable[[int, int], None] | None = None,
+) -> EpisodeRecords:
+    """Roll out ``policy`` for one episode per row of ``env_rng`` with :func:`play_batch`.
+
+    Parameters
+    ----------
+    config, policy, wind
+        Physics and grids, the policy (checked against the observation space), the wind source.
+    ic
+        Initial-condition vector (:func:`kitetow.rl.episode.initial_params`).
+    env_rng, pol_rng
+        One xoshiro state per episode for the environment and for the policy (may be the same
+        array: random actions then come from the environment's stream). The kernels advance
+        them in place.
+    duration
+        Episode length [s].
+    every
+        Trajectory sample every ``every`` decisions (with ``fine = 0``).
+    fine
+        Trajectory samples per decision interval (0 = per ``every`` decisions instead).
+    n_recorded
+        Record decisions and trajectories of the first ``n_recorded`` episodes only (default:
+        all); the others still get their per-episode results.
+    chunk, progress
+        Episodes per compiled call and ``callable(done, total)`` after each.
+    """
+    space = ObservationSpace.from_config(config)
+    _check_policy(policy, space)
+    phys = pack(config, duration=duration)
+    n_ep = int(env_rng.shape[0])
+    n_rec_ep = n_ep if n_recorded is None else min(max(int(n_recorded), 0), n_ep)
+    n_dec = decisions_per_episode(config, duration)
+    n_sub = int(phys.p[P_N_SUB])
+    fine = min(max(int(fine), 0), n_sub)
+    n_samples = n_dec * fine + 2 if fine > 0 else (n_dec - 1) // every + 3
+    ef = np.full((n_ep, N_EF), np.nan)
+    ei = np.zeros((n_ep, N_EI), dtype=np.int64)
+    dec_i = np.full((n_rec_ep, n_dec, 4), -1, dtype=np.int8)
+    dec_f = np.full((n_rec_ep, n_dec, N_DF), np.nan)
+    traj = np.full((n_rec_ep, n_samples, N_TR), np.nan)
+    q = policy.q if policy.q is not None else np.zeros((1, N_ACTIONS))
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    pt = policy.psi_target if policy.psi_target is not None else np.zeros(1, dtype=np.int64)
+    pt = np.ascontiguousarray(pt, dtype=np.int64)
+    pol = np.array(
+        [POLICY_KINDS[policy.kind], policy.alpha_target,
+         switch_decision(config, policy.switch_time), policy.action],
+        dtype=np.int64,
+    )  # fmt: skip
+    tabs = tuple(
+        np.ascontiguousarray(a, dtype=np.float64)
+        for a in (phys.p, phys.cl, phys.cd, phys.alpha, phys.psi, space.beta_edges,
+                  reward_params(config), ic)
+    )  # fmt: skip
+    step = get_integrator(config.integrator.scheme)
+    none_i = np.zeros((n_ep, 0, 4), dtype=np.int8)
+    none_f = np.zeros((n_ep, 0, N_DF))
+    none_t = np.zeros((n_ep, 0, N_TR))
+    chunk = max(1, int(chunk))
+    bounds = [(lo, min(hi, n_rec_ep)) for lo, hi in _chunks(0, n_rec_ep, chunk)]
+    bounds += _chunks(n_rec_ep, n_ep, chunk)
+    for lo, hi in bounds:
+        rec = lo < n_rec_ep
+        play_batch(
+            pol, q, pt, tabs, step, wind.kernel, wind.data, env_rng[lo:hi], pol_rng[lo:hi],
+            int(every), fine, ef[lo:hi], ei[lo:hi],
+            dec_i[lo:hi] if rec else none_i[lo:hi], dec_f[lo:hi] if rec else none_f[lo:hi],
+            traj[lo:hi] if rec else none_t[lo:hi],
+        )  # fmt: skip
+        if progress is not None:
+            progress(hi, n_ep)
+    return EpisodeRecords(ef, ei, dec_i, dec_f, traj)
+
+
+def _chunks(lo: int, hi: int, size: int) -> list[tuple[int, int]]:
+    return [(a, min(hi, a + size)) for a in range(lo, hi, size)]
+
+
+def _test_episodes(
+    config: Config, n_ep: int, seed: int, protocol: str, wind: Any
+) -> tuple[NDArray[np.float64], NDArray[np.uint64], NDArray[np.uint64], float]:
+    """Initial-condition vector, environment and policy streams of ``n_ep`` test episodes,
+    and the flow-time offset range [s]."""
+    if protocol not in ("random", "paper"):
+        raise ValueError(f"protocol = {protocol!r}; valid: random, paper")
+    offset = flow_period(wind) if protocol == "random" else 0.0
+    ic = initial_params(config, offset, "random", "random")
+    env_ss, pol_ss = np.random.SeedSequence([seed, EVAL_STREAM_KEY]).spawn(2)
+    return ic, seed_states(env_ss, n_ep), seed_states(pol_ss, n_ep), offset
+
+
+def _defaults(
+    config: Config, duration: float | None, seed: int | None, wind: Any
+) -> tuple[float, int, Any]:
+    from kitetow.rl.trainer import prefer_passive_wait
+
+    t_ep = config.evaluate.duration if duration is None else float(duration)
+    if not (math.isfinite(t_ep) and t_ep > 0):
+        raise ValueError(f"duration = {t_ep}: must be a positive number of seconds")
+    prefer_passive_wait()
+    if wind is None:
+        from kitetow.wind import make_wind
+
+        wind = make_wind(config.wind)
+    return t_ep, config.seed + 1 if seed is None else int(seed), wind
 
 
 def evaluate(
@@ -559,60 +789,71 @@ def evaluate(
         ``dec_beta`` [rad], trajectory :data:`TRAJ_FLOAT`; coordinates ``alpha_grid``,
         ``psi_grid`` [rad] and ``beta_edges`` [rad]; the settings as attributes.
     """
-    from kitetow.rl.trainer import prefer_passive_wait
-
     n_ep = config.evaluate.episodes if n_episodes is None else int(n_episodes)
-    t_ep = config.evaluate.duration if duration is None else float(duration)
-    seed = config.seed + 1 if seed is None else int(seed)
     if n_ep < 1:
         raise ValueError(f"n_episodes = {n_ep}: must be >= 1")
-    if not (math.isfinite(t_ep) and t_ep > 0):
-        raise ValueError(f"duration = {t_ep}: must be a positive number of seconds")
     if every < 1:
         raise ValueError(f"every = {every}: must be >= 1 decision")
-    if protocol not in ("random", "paper"):
-        raise ValueError(f"protocol = {protocol!r}; valid: random, paper")
-    prefer_passive_wait()
-    if wind is None:
-        from kitetow.wind import make_wind
-
-        wind = make_wind(config.wind)
-    space = ObservationSpace.from_config(config)
-    _check_policy(policy, space)
-    phys = pack(config, duration=t_ep)
-    offset = flow_period(wind) if protocol == "random" else 0.0
-    ic = initial_params(config, offset, "random", "random")
-    env_ss, pol_ss = np.random.SeedSequence([seed, EVAL_STREAM_KEY]).spawn(2)
-    env_rng = seed_states(env_ss, n_ep)
-    pol_rng = seed_states(pol_ss, n_ep)
-    n_dec = decisions_per_episode(config, t_ep)
-    n_rec = (n_dec - 1) // every + 3
-    ef = np.full((n_ep, N_EF), np.nan)
-    ei = np.zeros((n_ep, N_EI), dtype=np.int64)
-    dec_i = np.full((n_ep, n_dec, 4), -1, dtype=np.int8)
-    dec_beta = np.full((n_ep, n_dec), np.nan, dtype=np.float32)
-    traj = np.full((n_ep, n_rec, N_TR), np.nan)
-    q = policy.q if policy.q is not None else np.zeros((1, N_ACTIONS))
-    q = np.ascontiguousarray(q, dtype=np.float64)
-    pt = policy.psi_target if policy.psi_target is not None else np.zeros(1, dtype=np.int64)
-    pt = np.ascontiguousarray(pt, dtype=np.int64)
-    k_switch = switch_decision(config, policy.switch_time)
-    step = get_integrator(config.integrator.scheme)
-    rp = reward_params(config)
-    chunk = max(1, int(chunk))
-    for lo in range(0, n_ep, chunk):
-        hi = min(n_ep, lo + chunk)
-        _evaluate_batch(
-            POLICY_KINDS[policy.kind], q, pt, int(policy.alpha_target), k_switch,
-            phys.p, phys.cl, phys.cd, phys.alpha, phys.psi, step, wind.kernel, wind.data,
-            space.beta_edges, rp, ic, env_rng[lo:hi], pol_rng[lo:hi], int(every),
-            ef[lo:hi], ei[lo:hi], dec_i[lo:hi], dec_beta[lo:hi], traj[lo:hi],
-        )  # fmt: skip
-        if progress is not None:
-            progress(hi, n_ep)
+    t_ep, seed, wind = _defaults(config, duration, seed, wind)
+    ic, env_rng, pol_rng, offset = _test_episodes(config, n_ep, seed, protocol, wind)
+    recs = run_episodes(
+        config, policy, wind, ic, env_rng, pol_rng, t_ep, every=every, chunk=chunk,
+        progress=progress,
+    )  # fmt: skip
     return _to_dataset(
-        config, policy, wind, ef, ei, dec_i, dec_beta, traj, space, phys.alpha, phys.psi,
-        seed=seed, protocol=protocol, duration=t_ep, every=every, offset_range=offset,
+        config, policy, wind, recs, seed=seed, protocol=protocol, duration=t_ep,
+        every=every, offset_range=offset,
+    )  # fmt: skip
+
+
+#: Default sampling interval of :func:`flight_episode` [s of physics].
+FLIGHT_SAMPLE_INTERVAL = 0.025
+
+
+def flight_episode(
+    config: Config,
+    policy: Policy,
+    episode: int = 0,
+    *,
+    duration: float | None = None,
+    seed: int | None = None,
+    protocol: Protocol = "random",
+    wind: Any = None,
+    sample_interval: float = FLIGHT_SAMPLE_INTERVAL,
+) -> xr.Dataset:
+    """Test episode ``episode`` of :func:`evaluate` (same arguments), flown again by the same
+    kernel with the trajectory sampled every ``sample_interval`` seconds of physics.
+
+    The flight (initial conditions, wind, every decision) is the evaluation's; only the
+    recording differs: ``round(dt_dec / sample_interval)`` samples per decision interval
+    (between 1 and the physics steps per decision), via :func:`sampled_decision`. For
+    figures and animations of the helix, which the evaluation's 0.5 s samples render
+    coarsely.
+
+    Returns
+    -------
+    xarray.Dataset
+        The dataset of :func:`evaluate` for the one episode (dimension ``episode`` of length 1,
+        coordinate = ``episode``), with the fine ``sample`` dimension; attribute
+        ``sample_interval_s`` is the effective interval.
+    """
+    episode = int(episode)
+    if episode < 0:
+        raise ValueError(f"episode = {episode}: must be >= 0")
+    if not (math.isfinite(sample_interval) and sample_interval > 0):
+        raise ValueError(f"sample_interval = {sample_interval}: must be a positive time [s]")
+    t_ep, seed, wind = _defaults(config, duration, seed, wind)
+    ic, env_rng, pol_rng, offset = _test_episodes(config, episode + 1, seed, protocol, wind)
+    dt_dec = config.control.decision_interval
+    n_sub = int(pack(config, duration=t_ep).p[P_N_SUB])
+    fine = min(max(1, round(dt_dec / sample_interval)), n_sub)
+    recs = run_episodes(
+        config, policy, wind, ic, env_rng[episode:], pol_rng[episode:], t_ep, fine=fine
+    )
+    return _to_dataset(
+        config, policy, wind, recs, seed=seed, protocol=protocol, duration=t_ep, every=0,
+        offset_range=offset, first_episode=episode,
+        sample_interval=dt_dec / fine,
     )  # fmt: skip
 
 
@@ -620,23 +861,23 @@ def _to_dataset(
     config: Config,
     policy: Policy,
     wind: Any,
-    ef: NDArray[np.float64],
-    ei: NDArray[np.int64],
-    dec_i: NDArray[np.int8],
-    dec_beta: NDArray[np.float32],
-    traj: NDArray[np.float64],
-    space: ObservationSpace,
-    alpha: NDArray[np.float64],
-    psi: NDArray[np.float64],
+    recs: EpisodeRecords,
     *,
     seed: int,
     protocol: str,
     duration: float,
     every: int,
     offset_range: float,
+    first_episode: int = 0,
+    sample_interval: float | None = None,
 ) -> xr.Dataset:
     from kitetow.rl.trainer import config_hash
 
+    space = ObservationSpace.from_config(config)
+    phys = pack(config, duration=duration)
+    ef, ei, dec_i, traj = recs.ef, recs.ei, recs.dec_i, recs.traj
+    dec_beta = recs.dec_f[:, :, DF_BETA].astype(np.float32)
+    dt_dec = config.control.decision_interval
     data: dict[str, Any] = {}
     for j, (name, unit, doc) in enumerate(EPISODE_FLOAT):
         data[name] = ("episode", ef[:, j], {"units": unit, "long_name": doc})
@@ -659,16 +900,16 @@ def _to_dataset(
             traj[:, :, j].astype(np.float32),
             {"units": unit, "long_name": doc},
         )
-    dt_dec = config.control.decision_interval
+    n_ep = ef.shape[0]
     coords = {
-        "episode": ("episode", np.arange(ef.shape[0], dtype=np.int32)),
+        "episode": ("episode", np.arange(first_episode, first_episode + n_ep, dtype=np.int32)),
         "decision": (
             "decision",
             np.arange(dec_i.shape[1], dtype=np.int32),
             {"long_name": f"decision index; decision k starts at k x {dt_dec} s"},
         ),
-        "alpha_grid": ("alpha_grid", alpha, {"units": "rad"}),
-        "psi_grid": ("psi_grid", psi, {"units": "rad"}),
+        "alpha_grid": ("alpha_grid", phys.alpha, {"units": "rad"}),
+        "psi_grid": ("psi_grid", phys.psi, {"units": "rad"}),
         "beta_edge": ("beta_edge", space.beta_edges, {"units": "rad"}),
     }
     attrs = {
@@ -681,6 +922,7 @@ def _to_dataset(
         "duration_s": float(duration),
         "decision_interval_s": float(dt_dec),
         "sample_every_decisions": int(every),
+        "sample_interval_s": float(every * dt_dec if sample_interval is None else sample_interval),
         "flow_time_offset_range_s": float(offset_range),
         "wind_json": json.dumps(wind.describe(), default=str),
         "config_sha256": config_hash(config),

@@ -1,4 +1,4 @@
-"""Small compiled evaluation helper: roll out a fixed policy for whole episodes, no learning.
+"""Small evaluation helper: roll out a fixed policy for whole episodes, no learning.
 
 Three policies (:data:`POLICIES`):
 
@@ -7,11 +7,13 @@ Three policies (:data:`POLICIES`):
 * ``random``: a uniform action at every decision;
 * ``fixed``: the same action at every decision (4 = keep alpha and psi).
 
-Episodes run in parallel over the cores (numba ``prange``); episode ``i`` uses its own random
-stream (spawned from the seed), so results do not depend on the thread count. The initial
-conditions follow :mod:`kitetow.rl.episode`; by default alpha0 and psi0 are uniformly random, as
-in the paper's evaluation (spec 4.1). This is the minimal helper for the final greedy performance
-of a training run; the full evaluator (mixed policies, 100 000 s protocol) lives elsewhere.
+Episodes run in parallel over the cores; episode ``i`` uses its own random stream (spawned from
+the seed; it draws the initial state, the wind noise and the random actions), so results do not
+depend on the thread count. The initial conditions follow :mod:`kitetow.rl.episode`; by default
+alpha0 and psi0 are uniformly random, as in the paper's evaluation (spec 4.1). This is the
+minimal helper for the final greedy performance of a training run; it runs the compiled episode
+loop of the full evaluator (:func:`kitetow.rl.evaluate.play_episode`), which adds mixed and
+rule policies, the test-episode protocol and the records for the analysis.
 """
 
 from __future__ import annotations
@@ -19,34 +21,36 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import prange
 from numpy.typing import NDArray
 
-from kitetow._jit import njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
-from kitetow.physics.decision import N_ACTIONS, run_decision
-from kitetow.physics.integrators import get_integrator
-from kitetow.physics.layout import (
-    CRASHED,
-    N_OUT,
-    N_STATE,
-    NONFINITE,
-    O_BETA,
-    O_KZ,
-    RUNNING,
-    S_IALPHA,
-    S_IPSI,
-    S_N_FALLBACK,
-    S_T,
-    S_VX,
-    S_VY,
+from kitetow.physics.decision import N_ACTIONS
+from kitetow.rl.episode import initial_params
+from kitetow.rl.evaluate import (
+    DF_REWARD,
+    EF_DIST,
+    EF_DUR,
+    EF_HEIGHT,
+    EF_RET,
+    EF_X,
+    EF_Y,
+    EI_CRASHED,
+    EI_FALLBACK,
+    EI_LEN,
+    EI_NONFINITE,
+    TR_ALPHA,
+    TR_BETA,
+    TR_KZ,
+    TR_PSI,
+    TR_T,
+    TR_VX,
+    TR_VY,
+    EpisodeRecords,
+    Policy,
+    run_episodes,
 )
-from kitetow.physics.params import pack
-from kitetow.rl.episode import initial_params, random_index, reset_env
-from kitetow.rl.rewards import crash_penalty, decision_reward, reward_params
-from kitetow.rl.sarsa import greedy
-from kitetow.rl.spaces import ObservationSpace, observe_beta, observe_state
+from kitetow.rl.spaces import ObservationSpace
 from kitetow.rl.trainer import prefer_passive_wait
 
 POLICY_GREEDY = 0
@@ -55,88 +59,11 @@ POLICY_FIXED = 2
 #: Registered policies: name -> code.
 POLICIES: dict[str, int] = {"greedy": POLICY_GREEDY, "random": POLICY_RANDOM, "fixed": POLICY_FIXED}
 
-#: Columns of the trajectory of the first episode (``record=True``), SI units.
+#: Columns of the trajectory of the first episode (``record=True``), SI units: state after each
+#: decision, the decision's action and reward.
 TRAJ_COLUMNS: tuple[str, ...] = (
     "time", "vehicle_x", "vehicle_y", "kite_z", "i_alpha", "i_psi", "beta", "action", "reward",
 )  # fmt: skip
-
-
-@njit_parallel
-def _rollouts(
-    policy: int,
-    q: np.ndarray,
-    fixed_action: int,
-    p: np.ndarray,
-    cl: np.ndarray,
-    cd: np.ndarray,
-    psi: np.ndarray,
-    step: Any,
-    wind: Any,
-    wdata: Any,
-    edges: np.ndarray,
-    rp: np.ndarray,
-    ic: np.ndarray,
-    rngs: np.ndarray,
-    env_s: np.ndarray,
-    res_f: np.ndarray,
-    res_i: np.ndarray,
-    traj: np.ndarray,
-) -> int:
-    """Roll out one episode per row of ``rngs``; fills ``res_f`` (return, distance, x, y,
-    duration, mean kite height) and ``res_i`` (length, crashed, nonfinite, fallbacks); the first
-    episode's decisions go to ``traj`` (as many rows as it has). Returns the rows of ``traj``."""
-    n_ep = rngs.shape[0]
-    n_alpha = cl.shape[0]
-    n_psi = psi.shape[0]
-    n_traj = np.zeros(n_ep, dtype=np.int64)
-    for i in prange(n_ep):
-        s = env_s[i]
-        rng = rngs[i]
-        out = np.zeros(N_OUT)
-        x0, _y0 = reset_env(s, p, ic, rng, n_alpha, n_psi)
-        obs = observe_state(s, edges, n_psi)
-        ret = 0.0
-        zsum = 0.0
-        length = 0
-        status = RUNNING
-        while status == RUNNING:
-            if policy == POLICY_GREEDY:
-                a = greedy(q, obs)
-            elif policy == POLICY_RANDOM:
-                a = random_index(rng, N_ACTIONS)
-            else:
-                a = fixed_action
-            status = run_decision(s, p, cl, cd, psi, a, step, wind, wdata, rng, out)
-            r = decision_reward(out, rp)
-            ret += r
-            zsum += out[O_KZ]
-            length += 1
-            obs = observe_beta(s, out[O_BETA], edges, n_psi)
-            if i == 0 and length <= traj.shape[0]:
-                row = traj[length - 1]
-                row[0] = s[S_T]
-                row[1] = s[S_VX]
-                row[2] = s[S_VY]
-                row[3] = out[O_KZ]
-                row[4] = s[S_IALPHA]
-                row[5] = s[S_IPSI]
-                row[6] = out[O_BETA]
-                row[7] = a
-                row[8] = r
-                n_traj[0] = length
-        if status in (CRASHED, NONFINITE):
-            ret += crash_penalty(s[S_T], rp)
-        res_f[i, 0] = ret
-        res_f[i, 1] = s[S_VX] - x0
-        res_f[i, 2] = s[S_VX]
-        res_f[i, 3] = s[S_VY]
-        res_f[i, 4] = s[S_T]
-        res_f[i, 5] = zsum / length
-        res_i[i, 0] = length
-        res_i[i, 1] = 1 if status == CRASHED else 0
-        res_i[i, 2] = 1 if status == NONFINITE else 0
-        res_i[i, 3] = int(s[S_N_FALLBACK])
-    return n_traj[0]
 
 
 def rollout(
@@ -202,37 +129,58 @@ def rollout(
         q = np.ascontiguousarray(q, dtype=np.float64)
         if q.shape != (space.n_states, N_ACTIONS):
             raise ValueError(f"Q table shape {q.shape}, expected ({space.n_states}, {N_ACTIONS})")
+        pol = Policy.learned(q, name="greedy")
+    elif policy == "random":
+        pol = Policy.random()
     else:
-        q = np.zeros((space.n_states, N_ACTIONS))
+        pol = Policy.constant(int(fixed_action), name="fixed")
     t_ep = config.evaluate.duration if duration is None else float(duration)
-    phys = pack(config, duration=t_ep)
     ic = initial_params(config, float(wind.time_offset_range), alpha0_deg, psi0_deg)
     rngs = seed_states(np.random.SeedSequence(seed), n_episodes)
-    env_s = np.zeros((n_episodes, N_STATE))
-    res_f = np.zeros((n_episodes, 6))
-    res_i = np.zeros((n_episodes, 4), dtype=np.int64)
-    n_dec = int(np.floor(t_ep / config.control.decision_interval + 1e-9)) + 1
-    traj = np.zeros((n_dec if record else 0, len(TRAJ_COLUMNS)))
-    n_traj = _rollouts(
-        POLICIES[policy], q, int(fixed_action), phys.p, phys.cl, phys.cd, phys.psi,
-        get_integrator(config.integrator.scheme), wind.kernel, wind.data,
-        space.beta_edges, reward_params(config), ic, rngs, env_s, res_f, res_i, traj,
-    )  # fmt: skip
+    # one stream per episode for the environment and the random actions, as always here
+    recs = run_episodes(
+        config, pol, wind, ic, rngs, rngs, t_ep, every=1, n_recorded=1 if record else 0
+    )
+    ef, ei = recs.ef, recs.ei
     res: dict[str, NDArray[Any]] = {
-        "return": res_f[:, 0],
-        "distance": res_f[:, 1],
-        "x_final": res_f[:, 2],
-        "y_final": res_f[:, 3],
-        "duration": res_f[:, 4],
-        "mean_height": res_f[:, 5],
-        "length": res_i[:, 0],
-        "crashed": res_i[:, 1],
-        "nonfinite": res_i[:, 2],
-        "n_fallback": res_i[:, 3],
+        "return": ef[:, EF_RET],
+        "distance": ef[:, EF_DIST],
+        "x_final": ef[:, EF_X],
+        "y_final": ef[:, EF_Y],
+        "duration": ef[:, EF_DUR],
+        "mean_height": ef[:, EF_HEIGHT],
+        "length": ei[:, EI_LEN],
+        "crashed": ei[:, EI_CRASHED],
+        "nonfinite": ei[:, EI_NONFINITE],
+        "n_fallback": ei[:, EI_FALLBACK],
     }
     if record:
-        res["trajectory"] = traj[: int(n_traj)]
+        res["trajectory"] = _first_trajectory(recs, int(ei[0, EI_LEN]), config)
     return res
+
+
+def _first_trajectory(recs: EpisodeRecords, n: int, config: Config) -> NDArray[np.float64]:
+    """:data:`TRAJ_COLUMNS` of the first episode from the evaluator's records (samples 1..n are
+    the states after decisions 0..n-1)."""
+    tr = recs.traj[0, 1 : n + 1]
+    alpha = np.asarray(config.aero.alpha_rad)
+    psi = np.asarray(config.control.psi_rad)
+    out = np.empty((n, len(TRAJ_COLUMNS)))
+    out[:, 0] = tr[:, TR_T]
+    out[:, 1] = tr[:, TR_VX]
+    out[:, 2] = tr[:, TR_VY]
+    out[:, 3] = tr[:, TR_KZ]
+    out[:, 4] = _grid_index(tr[:, TR_ALPHA], alpha)
+    out[:, 5] = _grid_index(tr[:, TR_PSI], psi)
+    out[:, 6] = tr[:, TR_BETA]
+    out[:, 7] = recs.dec_i[0, :n, 3]
+    out[:, 8] = recs.dec_f[0, :n, DF_REWARD]
+    return out
+
+
+def _grid_index(values: NDArray[np.float64], grid: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Index of each value in ``grid`` (the values are grid entries)."""
+    return np.argmin(np.abs(values[:, None] - grid[None, :]), axis=1)
 
 
 def greedy_rollout(

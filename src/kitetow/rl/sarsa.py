@@ -105,10 +105,15 @@ def init_q(
     return q0 * (1.0 + noise * rng.standard_normal((n_states, n_actions)))
 
 
-def load_q(path: str | Path, n_states: int, n_actions: int) -> NDArray[np.float64]:
+def load_q(
+    path: str | Path, n_states: int, n_actions: int, source: str = "sarsa.q_init_path"
+) -> NDArray[np.float64]:
     """Load a Q table from ``.npy``, ``.npz`` (key ``q``) or text/CSV (``n_states`` rows).
 
-    Raises ``ValueError`` naming the file when the shape is not ``(n_states, n_actions)``.
+    Raises ``ValueError`` naming the file and where it came from when the shape is not
+    ``(n_states, n_actions)`` or a value is not finite. ``source`` is that origin: a
+    configuration key (the default, shown as ``sarsa.q_init_path = 'FILE'``) or a command-line
+    option such as ``--policy`` (shown as ``--policy 'FILE'``).
     """
     path = Path(path)
     if path.suffix == ".npy":
@@ -119,13 +124,13 @@ def load_q(path: str | Path, n_states: int, n_actions: int) -> NDArray[np.float6
     else:
         q = np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None, ndmin=2)
     q = np.asarray(q, dtype=np.float64)
+    where = f"{source} {str(path)!r}" if source.startswith("-") else f"{source} = {str(path)!r}"
     if q.shape != (n_states, n_actions):
         raise ValueError(
-            f"sarsa.q_init_path = {str(path)!r}: Q table has shape {q.shape}, expected "
-            f"({n_states}, {n_actions})"
+            f"{where}: Q table has shape {q.shape}, expected ({n_states}, {n_actions})"
         )
     if not np.all(np.isfinite(q)):
-        raise ValueError(f"sarsa.q_init_path = {str(path)!r}: Q table has non-finite values")
+        raise ValueError(f"{where}: Q table has non-finite values")
     return q
 
 
