@@ -27,7 +27,6 @@ import json
 import os
 import platform
 import sys
-import time
 from typing import Any
 
 import gymnasium as gym
@@ -35,34 +34,30 @@ import numba
 import numpy as np
 
 import kitetow
+from _timing import best_rate, best_rates
 from kitetow.env import BOX_FEATURES, KiteTowEnv
 
 
-def _rates(env: Any, actions: list[int]) -> tuple[float, float]:
-    """(wall, thread-CPU) steps per second of one pass over ``actions``."""
+def _steps(env: Any, actions: list[int]) -> int:
+    """One pass over ``actions`` (resetting at the end of an episode); returns the steps."""
     step = env.step
     reset = env.reset
-    w0, c0 = time.perf_counter(), time.thread_time()
     for a in actions:
         _, _, terminated, truncated, _ = step(a)
         if terminated or truncated:
             reset()
-    w, c = time.perf_counter() - w0, time.thread_time() - c0
-    return len(actions) / w, (len(actions) / c if c > 0 else 0.0)
+    return len(actions)
 
 
 def env_rate(steps: int, repeats: int, **kwargs: Any) -> dict[str, float]:
-    """Best wall and CPU rates of ``gym.make("kitetow/KiteTow-v0", **kwargs)``."""
+    """Best wall and thread-CPU rates of ``gym.make("kitetow/KiteTow-v0", **kwargs)``."""
     env = gym.make("kitetow/KiteTow-v0", **kwargs)
     env.reset(seed=0)
     actions = np.random.default_rng(0).integers(0, 9, size=steps).tolist()
-    _rates(env, actions[: min(steps, 2000)])  # warm-up (the first step runs the env checker)
-    best_wall = best_cpu = 0.0
-    for _ in range(repeats):
-        wall, cpu = _rates(env, actions)
-        best_wall, best_cpu = max(best_wall, wall), max(best_cpu, cpu)
+    _steps(env, actions[: min(steps, 2000)])  # warm-up (the first step runs the env checker)
+    best = best_rates(lambda: _steps(env, actions), repeats, ("wall", "thread"))
     env.close()
-    return {"wall": best_wall, "cpu": best_cpu}
+    return {"wall": best["wall"], "cpu": best["thread"]}
 
 
 def kernel_rate(steps: int, repeats: int) -> float:
@@ -72,16 +67,15 @@ def kernel_rate(steps: int, repeats: int) -> float:
     call = env._step_call
     args = list(env._step_args(env._s, env._out, env._wrng))
     actions = np.random.default_rng(0).integers(0, 9, size=steps).tolist()
-    best = 0.0
-    for _ in range(repeats):
-        c0 = time.thread_time()
+
+    def run() -> int:
         for a in actions:
             args[6] = a
             if call(*args) != 0:
                 env.reset()
-        c = time.thread_time() - c0
-        best = max(best, steps / c if c > 0 else 0.0)
-    return best
+        return steps
+
+    return best_rate(run, repeats, "thread")
 
 
 def main(argv: list[str] | None = None) -> int:

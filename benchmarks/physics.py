@@ -24,6 +24,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from _timing import best_rate
 from kitetow._rng import integer, seed_states, uniform
 from kitetow.config import Config, parse_config
 from kitetow.physics import layout as L
@@ -84,12 +85,7 @@ def measure_batch(config: Config, wind: WindSource, n_decisions: int, repeats: i
     args = (pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wdata, rng)
     random_decisions_batch(env, *args, 2, outs, status)
     rounds = max(1, n_decisions // BATCH_LANES)
-    best = 0.0
-    for _ in range(repeats):
-        t0 = time.process_time()
-        n = random_decisions_batch(env, *args, rounds, outs, status)
-        best = max(best, n / (time.process_time() - t0))
-    return best
+    return best_rate(lambda: random_decisions_batch(env, *args, rounds, outs, status), repeats)
 
 
 def measure(config: Config, wind: WindSource, n_decisions: int, repeats: int) -> dict[str, float]:
@@ -102,13 +98,12 @@ def measure(config: Config, wind: WindSource, n_decisions: int, repeats: int) ->
     t0 = time.perf_counter()
     random_decisions(s, pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wind.data, rng, 4)
     compile_s = time.perf_counter() - t0
-    best = 0.0
-    for _ in range(repeats):
-        t0 = time.process_time()
-        n = random_decisions(
+    best = best_rate(
+        lambda: random_decisions(
             s, pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wind.data, rng, n_decisions
-        )
-        best = max(best, n / (time.process_time() - t0))
+        ),
+        repeats,
+    )
     return {"steps_per_s": best, "first_call_s": compile_s}
 
 

@@ -40,6 +40,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the trainer does (see 
 import numba
 import numpy as np
 
+from _timing import best_rate, best_rates
 from kitetow._jit import njit
 from kitetow._rng import integer, seed_states
 from kitetow.config import Config
@@ -65,17 +66,14 @@ def trainer_rate(n_envs: int, n_threads: int, decisions: int, repeats: int) -> d
     tr = Trainer(_config(n_envs))
     st = tr.init_state(0)
     tr.run_chunk(st, 10**9, max_decisions=2000)  # compile / load the cache, warm up
-    best = {"wall": 0.0, "thread_cpu": 0.0, "process_cpu": 0.0}
-    for _ in range(repeats):
+
+    def chunk() -> int:
         d0 = st.decisions
-        w0, t0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
         tr.run_chunk(st, 10**9, max_decisions=decisions)
-        w, t, p = time.perf_counter() - w0, time.thread_time() - t0, time.process_time() - p0
-        n = st.decisions - d0
-        best["wall"] = max(best["wall"], n / w)
-        best["thread_cpu"] = max(best["thread_cpu"], n / t if t > 0 else 0.0)
-        best["process_cpu"] = max(best["process_cpu"], n / p if p > 0 else 0.0)
-    return best
+        return st.decisions - d0
+
+    best = best_rates(chunk, repeats, ("wall", "thread", "process"))
+    return {"wall": best["wall"], "thread_cpu": best["thread"], "process_cpu": best["process"]}
 
 
 @njit
@@ -103,12 +101,13 @@ def physics_rate(decisions: int, repeats: int) -> float:
     s = np.zeros(N_STATE)
     args = (a.p, a.cl, a.cd, a.psi)
     _physics_only(s, *args, 20, cfg.initial.theta0_rad, step, w.kernel, w.data, rng)
-    best = 0.0
-    for _ in range(repeats):
-        t0 = time.thread_time()
-        _physics_only(s, *args, decisions, cfg.initial.theta0_rad, step, w.kernel, w.data, rng)
-        best = max(best, decisions / (time.thread_time() - t0))
-    return best
+    return best_rate(
+        lambda: _physics_only(
+            s, *args, decisions, cfg.initial.theta0_rad, step, w.kernel, w.data, rng
+        ),
+        repeats,
+        "thread",
+    )
 
 
 def env_rate(steps: int) -> tuple[float | None, str | None]:

@@ -2,9 +2,12 @@
 
 Runs the paper's physics (1 ms semi-implicit Euler, one random action per 0.25 s decision,
 episodes restarted on a crash) from a compiled loop that calls
-:func:`kitetow.physics.run_decision`, once with the constant wind and once with a gridded wind
-of realistic size (64 x 64 horizontal points, the 33 Chebyshev levels of a 64-level channel
-that lie below 52 m, 300 frames, about 490 MB as float32), on one core. Prints one JSON line.
+:func:`kitetow.physics.run_decision`, with the constant wind and with a gridded wind of
+realistic size (64 x 64 horizontal points, the 33 Chebyshev levels of a 64-level channel that
+lie below 52 m, 300 frames, about 520 MB as float32; hold and linear in time), and with a field
+shaped like the Couette default (32 x 36 points, 21 uniform levels to 50 m), on one core. Rates
+are physics steps per CPU second of the process (``time.process_time``), best of the repeats,
+the winds interleaved. Prints one JSON line.
 
 Usage::
 
@@ -29,6 +32,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
+from _timing import best_rate
 from kitetow._jit import njit
 from kitetow._rng import integer, seed_states
 from kitetow.config import Config
@@ -70,11 +74,14 @@ def drive(
     return total
 
 
-def benchmark_field(nx: int, ny: int, nz_channel: int, n_frames: int, seed: int = 0) -> GriddedWind:
-    """A random field: log-like mean profile plus unit-variance noise, Chebyshev z levels."""
+def benchmark_field(
+    nx: int, ny: int, nz_channel: int, n_frames: int, seed: int = 0, uniform_z: bool = False
+) -> GriddedWind:
+    """A random field: log-like mean profile plus unit-variance noise, Chebyshev z levels (or,
+    with ``uniform_z``, ``nz_channel`` uniform levels from the ground to 50 m)."""
     rng = np.random.default_rng(seed)
     zc = 50.0 * (1.0 - np.cos(np.pi * (np.arange(nz_channel) + 0.5) / nz_channel))  # Gauss points
-    z = zc[zc <= 52.0]
+    z = np.linspace(0.0, 50.0, nz_channel) if uniform_z else zc[zc <= 52.0]
     lx, ly = 2 * math.pi * 50.0, math.pi * 50.0
     frames = np.empty((n_frames, z.size, ny, nx, 3), dtype=np.float32)
     mean = (15.0 * np.log1p(z / 0.01) / np.log1p(50.0 / 0.01)).astype(np.float32)
@@ -85,7 +92,8 @@ def benchmark_field(nx: int, ny: int, nz_channel: int, n_frames: int, seed: int 
 
 
 def steps_per_second(wind: Any, n_decisions: int, repeats: int) -> float:
-    """Best of ``repeats`` runs of :func:`drive` (physics steps per second, one core)."""
+    """Best of ``repeats`` runs of :func:`drive`: physics steps per CPU second of the process
+    (one core; CPU time is robust to other processes' load), each run from the same start."""
     cfg = Config()
     arrays = pack(cfg)
     step = get_integrator(cfg.integrator.scheme)
@@ -93,20 +101,18 @@ def steps_per_second(wind: Any, n_decisions: int, repeats: int) -> float:
     i_alpha0 = int(np.argmin(np.abs(alpha - math.radians(20.0))))
     i_psi0 = int(np.argmin(np.abs(arrays.psi)))
     theta0 = cfg.initial.theta0_rad
-    best = 0.0
-    for r in range(repeats + 1):  # the first run compiles (or loads the cache) and warms up
-        s = np.zeros(N_STATE)
+
+    def run(n_dec: int) -> int:
         rngs = seed_states(1234, 2)
-        n_dec = 20 if r == 0 else n_decisions
-        t0 = time.thread_time()  # CPU time of this thread: robust to other processes' load
-        n = drive(
-            s, arrays.p, arrays.cl, arrays.cd, arrays.psi, n_dec, theta0, i_alpha0, i_psi0,
-            step, wind.kernel, wind.data, rngs[0], rngs[1],
+        return int(
+            drive(
+                np.zeros(N_STATE), arrays.p, arrays.cl, arrays.cd, arrays.psi, n_dec, theta0,
+                i_alpha0, i_psi0, step, wind.kernel, wind.data, rngs[0], rngs[1],
+            )
         )  # fmt: skip
-        el = time.thread_time() - t0
-        if r > 0:
-            best = max(best, n / el)
-    return best
+
+    run(20)  # compiles (or loads the cache) and warms up
+    return best_rate(lambda: run(n_decisions), repeats)
 
 
 def couette_generation() -> float | None:
@@ -149,13 +155,18 @@ def main(argv: list[str] | None = None) -> int:
     else:
         grid, n_dec, repeats = (64, 64, 64, 300), 40000, 5
     wind = benchmark_field(*grid)
-    const = ConstantWind((15.0, 0.0, 0.0))
-    linear = wind.with_options(time_interpolation="linear")  # shares the frames
-    rates: dict[str, list[float]] = {"const": [], "gridded": [], "gridded_linear": []}
-    for _ in range(2):  # interleave, so that load from other processes hits both alike
-        rates["const"].append(steps_per_second(const, n_dec, repeats))
-        rates["gridded"].append(steps_per_second(wind, n_dec, repeats))
-        rates["gridded_linear"].append(steps_per_second(linear, n_dec, repeats))
+    # the Couette default's output held to 50 m: 32 x 36 points, 21 uniform levels
+    uniform = benchmark_field(32, 36, 21, grid[3], uniform_z=True)
+    winds = {
+        "const": ConstantWind((15.0, 0.0, 0.0)),
+        "gridded": wind,
+        "gridded_linear": wind.with_options(time_interpolation="linear"),  # shares the frames
+        "gridded_uniform_z": uniform,
+    }
+    rates: dict[str, list[float]] = {k: [] for k in winds}
+    for _ in range(2):  # interleave, so that load from other processes hits all alike
+        for k, w in winds.items():
+            rates[k].append(steps_per_second(w, n_dec, repeats))
     best = {k: max(v) for k, v in rates.items()}
     result = {
         "benchmark": "wind",
@@ -165,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
         "steps_per_s_gridded_linear": round(best["gridded_linear"]),
         "cost_ratio_gridded_vs_const": round(best["const"] / best["gridded"], 3),
         "cost_ratio_linear_vs_const": round(best["const"] / best["gridded_linear"], 3),
+        "steps_per_s_gridded_uniform_z": round(best["gridded_uniform_z"]),
+        "cost_ratio_uniform_z_vs_const": round(best["const"] / best["gridded_uniform_z"], 3),
         "ns_per_step_const": round(1e9 / best["const"], 1),
         "ns_per_step_gridded": round(1e9 / best["gridded"], 1),
         "resident_wind_bytes": wind.resident_bytes,

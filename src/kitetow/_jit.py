@@ -1,9 +1,14 @@
 """One place for the numba compilation flags of every kernel in the package.
 
-``fastmath`` is deliberately limited: ``nnan``/``ninf`` would let LLVM delete the NaN checks
-that turn a numerical blow-up into a status code, and ``reassoc`` would make results depend on
-vectorisation choices. ``contract`` (fused multiply-add) and ``arcp`` (reciprocal) are safe for
-reproducibility on one machine and measurably faster.
+It is also the only module that touches numba internals, each behind one documented function
+with a safe fallback: :func:`_stable_identity` (a dispatcher UUID fixed by name, for the cache)
+and :func:`fast_entry` (a compiled overload's entry point, skipping the dispatch).
+
+``fastmath`` is off (strict IEEE arithmetic): ``nnan``/``ninf`` would let LLVM delete the NaN
+checks that turn a numerical blow-up into a status code, ``reassoc`` would make results depend
+on vectorisation choices, and even ``contract`` (fused multiply-add) and ``arcp`` (reciprocals)
+make the same inlined code round differently in different callers, so results would not be
+bit-identical across compilation contexts (e.g. a run resumed after a kill).
 
 Set ``NUMBA_DISABLE_JIT=1`` to run every kernel as plain Python (the slow reference path used by
 ``tests/physics/test_reference_path.py``).
@@ -12,12 +17,77 @@ Set ``NUMBA_DISABLE_JIT=1`` to run every kernel as plain Python (the slow refere
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import os
+import shutil
+import sys
+import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 import numba
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+# ----------------------------------------------------------------------------- cache location
+#: Subpackages without compiled code: editing them does not invalidate the kernel cache.
+_NO_KERNELS = ("cli", "config", "analysis")
+
+
+def source_digest(package_dir: Path | None = None) -> str:
+    """16 hex digits of SHA-256 over the source of every module that may hold kernels.
+
+    numba checks a cached kernel only against the file it is defined in; a kernel that inlines
+    functions from other files (the physics step inlines the wind sampler, the integrator and
+    the equations) would otherwise be loaded stale after any of those files changed, and
+    silently compute with the old code (seen here: a changed sampler layout read as garbage
+    wind by a cached training kernel).
+    """
+    root = package_dir or Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        rel = f.relative_to(root)
+        if rel.parts[0] in _NO_KERNELS:
+            continue
+        h.update(str(rel).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """Where the kernels of this exact source are cached.
+
+    ``$NUMBA_CACHE_DIR`` (or ``$KITETOW_CACHE/numba``, default ``~/.cache/kitetow/numba``)
+    ``/<python>-<numba>-<source digest>``: a new digest (any edit, another version) starts an
+    empty cache; identical sources share one.
+    """
+    base = os.environ.get("NUMBA_CACHE_DIR") or str(
+        Path(os.environ.get("KITETOW_CACHE") or Path.home() / ".cache" / "kitetow") / "numba"
+    )
+    tag = f"py{sys.version_info[0]}{sys.version_info[1]}-numba{numba.__version__}"
+    return Path(base) / f"{tag}-{source_digest()}"
+
+
+#: Cache directories of other sources untouched for this long are removed [s].
+_STALE_AFTER_S = 7 * 86400.0
+
+
+def _configure_cache() -> None:
+    """Point numba's cache at :func:`cache_dir` before any kernel is decorated, and remove the
+    directories of other sources not used for :data:`_STALE_AFTER_S`."""
+    with contextlib.suppress(OSError):  # unwritable home: numba falls back to __pycache__
+        d = cache_dir()
+        d.mkdir(parents=True, exist_ok=True)
+        d.touch()
+        numba.config.CACHE_DIR = str(d)  # type: ignore[attr-defined]
+        now = time.time()
+        for old in d.parent.iterdir():
+            if old != d and old.is_dir() and now - old.stat().st_mtime > _STALE_AFTER_S:
+                shutil.rmtree(old, ignore_errors=True)
+
+
+_configure_cache()
 
 #: Flags for every scalar kernel (physics step, wind samplers, RL updates).
 JIT_FLAGS: dict[str, Any] = {
@@ -44,6 +114,24 @@ def _stable_identity(dispatcher: Any, func: Callable[..., Any]) -> Any:
         with contextlib.suppress(AssertionError):  # it already has one
             set_uuid(f"kitetow:{func.__module__}.{func.__qualname__}")
     return dispatcher
+
+
+def fast_entry(fn: Callable[..., Any], args: tuple[Any, ...]) -> Callable[..., Any]:
+    """``fn`` itself, or its compiled entry point for the types of ``args`` (same results).
+
+    A numba dispatcher resolves the argument types at every call; for dispatcher-typed
+    arguments (integrator step, wind sampler) that costs ~30 us, more than a whole decision.
+    The entry point of the compiled overload skips that lookup. ``fn`` must already have been
+    called with ``args`` (so the overload exists). Uses numba's ``typeof_pyval`` and
+    ``overloads[sig].entry_point`` (internal; if anything is not as expected, e.g. plain Python
+    under ``NUMBA_DISABLE_JIT`` or another numba version, this returns the dispatcher).
+    """
+    try:
+        sig = tuple(fn.typeof_pyval(a) for a in args)  # type: ignore[attr-defined]
+        entry = fn.overloads[sig].entry_point  # type: ignore[attr-defined]
+    except (AttributeError, KeyError, TypeError):
+        return fn
+    return entry if callable(entry) else fn
 
 
 def njit(func: F) -> F:
@@ -77,6 +165,13 @@ def njit_parallel(func: F) -> F:
 # at typing time the implementation for a given dispatcher is a forwarder that calls it as a
 # *global*, so the untyped inliner pastes its body (and, recursively, the bodies it calls
 # the same way) into the kernel. Without JIT they are plain calls.
+#
+# On Python 3.11 numba prints ``NumbaIRAssumptionWarning: variable '...' is not in scope`` (an
+# internal pedantic check) when a body inlined through an ``overload(inline="always")`` that
+# holds a branch (``a if c else b``, ``if``) is inlined twice into one function: rk4 calls the
+# wind four times per step, so the log, lognoise and gridded samplers trigger it there (not
+# with semi-implicit Euler). numba issue #9489 (open; not on Python 3.12); our code is valid
+# IR, and a compiled rk4 flight (lognoise, gridded) equals the NUMBA_DISABLE_JIT run bit for bit.
 
 
 def _def(name: str, n_args: int, body: str, ns: dict[str, Any]) -> Callable[..., Any]:

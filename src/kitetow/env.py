@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -27,7 +27,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from kitetow._jit import njit
+from kitetow._jit import fast_entry, njit
 from kitetow._rng import seed_states
 from kitetow.config import Config
 from kitetow.physics.decision import N_ACTIONS, reset_state, run_decision
@@ -222,23 +222,6 @@ def kernel_stream(generator: np.random.Generator) -> NDArray[np.uint64]:
     """
     entropy = generator.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
     return seed_states(np.random.SeedSequence(entropy), 1)[0].copy()
-
-
-def _fast_call(fn: Callable[..., Any], args: tuple[Any, ...]) -> Callable[..., Any]:
-    """``fn`` itself, or its compiled entry point for the types of ``args`` (same results).
-
-    A numba dispatcher resolves the argument types at every call; for the dispatcher-typed
-    arguments (integrator step, wind sampler) that costs ~30 us, more than the whole decision.
-    The entry point of the compiled overload skips that lookup. ``fn`` must already have been
-    called with ``args`` (so the overload exists); if anything is not as expected (plain Python
-    under ``NUMBA_DISABLE_JIT``, another numba version) the dispatcher is used.
-    """
-    try:
-        sig = tuple(fn.typeof_pyval(a) for a in args)  # type: ignore[attr-defined]
-        entry = fn.overloads[sig].entry_point  # type: ignore[attr-defined]
-    except (AttributeError, KeyError, TypeError):
-        return fn
-    return entry if callable(entry) else fn
 
 
 class KiteTowEnv(gym.Env[Obs, np.int64]):
@@ -486,7 +469,7 @@ class KiteTowEnv(gym.Env[Obs, np.int64]):
         reset_state(s, self._phys.p, 0.0, 0.0, self._config.initial.theta0_rad, 0.0, 0, 0, 0.0)
         scratch = self._step_args(s, np.zeros(N_OUT), seed_states(0, 1)[0].copy())
         env_step(*scratch)
-        self._step_call = _fast_call(env_step, scratch)
+        self._step_call = fast_entry(env_step, scratch)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()

@@ -121,3 +121,30 @@ def test_parse_config_accepts_partial_dicts() -> None:
     c = parse_config({"seed": 3, "wind": {"kind": "log", "v_ref": 2.0}})
     assert c.seed == 3
     assert c.wind.kind == "log"
+
+
+@pytest.mark.parametrize("kind", ["gridded", "synthetic"])
+def test_wind_z_max_follows_the_tether_length(tmp_path: Path, kind: str) -> None:
+    wind = {"kind": kind, "path": "flow.nc"} if kind == "gridded" else {"kind": kind}
+    c = parse_config({"tether": {"length": 40.0}, "wind": wind})
+    assert c.wind.z_max == 40.0  # type: ignore[union-attr]
+    assert c.wind.z_max_m == 40.0  # type: ignore[union-attr]
+    path = tmp_path / "c.toml"
+    assert "z_max = 40.0" in dump_config(c, path)  # the dump shows the value used
+    assert load_config(path) == c
+    # an explicit value at or above the tether length is kept; a new tether length is followed
+    assert parse_config({"wind": {**wind, "z_max": 60.0}}).wind.z_max == 60.0  # type: ignore[union-attr]
+    assert c.replace(tether={"length": 45.0}).wind.z_max == 45.0  # type: ignore[union-attr]
+    # a section on its own does not know the tether: its default tether length is used
+    assert Config.model_fields["tether"].default.length == 50.0
+    cfg_cls = type(c.wind)
+    assert cfg_cls.model_validate(wind).z_max_m == 50.0  # type: ignore[attr-defined]
+
+
+def test_wind_z_max_below_the_tether_is_named(tmp_path: Path) -> None:
+    text = "[wind]\nkind = 'gridded'\npath = 'flow.nc'\nz_max = 30.0\n"
+    with pytest.raises(ConfigError) as info:
+        load_config(_write(tmp_path, text))
+    message = str(info.value)
+    for fragment in ("bad.toml", "wind.z_max = 30.0", "tether length", "50.0 m"):
+        assert fragment in message, (fragment, message)

@@ -19,6 +19,7 @@ import pytest
 from kitetow.config.base import ConfigError
 from kitetow.wind import couette as cw
 from kitetow.wind.cache import param_digest
+from kitetow.wind.gridded import level_range, resident_bytes_estimate
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 FIXTURE = DATA / "couette_tiny.nc"
@@ -263,3 +264,17 @@ def test_cli_runs_tiny(dedalus: Any, tmp_path: Path) -> None:
     bad = CliRunner().invoke(app, ["wind", "couette", "--set", "nx=7", "--show-params"])
     assert bad.exit_code == 2
     assert "nx" in bad.output
+
+
+def test_default_preset_holds_at_most_1_gb_in_the_sampler() -> None:
+    """The default record (3000 frames) restricted to the tether length (50 m) fits in 1 GB,
+    computed with the loader's own level selection and layout (no Dedalus needed)."""
+    p = cw.PRESETS["default"]
+    nz, ny, nx = p.output_shape
+    z = np.linspace(0.0, p.out_z_max, nz)  # the output heights: uniform from the ground
+    lo, hi = level_range(z, 50.0)
+    held = resident_bytes_estimate(p.n_frames, z[lo : hi + 1], ny, nx)
+    assert p.n_frames == 3000
+    assert held <= 1e9, (
+        f"{held / 1e9:.3f} GB for {p.n_frames} frames of {z[lo : hi + 1].size} x {ny} x {nx}"
+    )

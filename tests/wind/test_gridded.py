@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import RegularGridInterpolator
 
@@ -18,6 +18,7 @@ from kitetow.wind.gridded import (
     GriddedWind,
     GriddedWindError,
     info,
+    level_range,
     load_gridded,
     make_dataset,
     resident_bytes_estimate,
@@ -70,6 +71,8 @@ def _reference(
     s = t / DT
     k = math.floor(s)
     if not linear:
+        # a held frame jumps at a frame boundary: within rounding of one, either frame is right
+        assume(abs(s - round(s)) > 1e-9)
         return frame_value(k)
     f = s - k
     return (1 - f) * frame_value(k) + f * frame_value(k + 1)
@@ -228,6 +231,59 @@ _BASE = GriddedWind(
 )  # fmt: skip
 _SOURCES = {"hold": _BASE, "linear": _BASE.with_options(time_interpolation="linear")}
 
+# Both z lookups of the sampler: a uniform axis (computed cell) and a non-uniform one (table),
+# each with the ground level the "wall" rule adds (zero velocity at z = 0).
+Z_UNIFORM = 2.5 * (1.0 + np.arange(NZ))  # the added ground level keeps it uniform
+_FRAMES = np.stack([_ARRAYS[c] for c in ("u", "v", "w")], axis=-1)
+_WALL = {
+    name: GriddedWind(_FRAMES, zc, x0=X0, dx=DX, y0=Y0, dy=DY, dt_frame=DT)  # "wall" default
+    for name, zc in (("uniform", Z_UNIFORM), ("table", Z))
+}
+_COORD = st.one_of(st.floats(-500.0, 500.0), st.floats(-1e6, 1e6))  # near and far images
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(
+    t=st.floats(0.0, 3.0 * NT * DT),
+    x=_COORD,
+    y=_COORD,
+    z=st.floats(-5.0, Z[-1] + 10.0),
+    axis=st.sampled_from(sorted(_WALL)),
+    linear=st.booleans(),
+)
+def test_wall_levels_and_far_images_match_reference(
+    t: float, x: float, y: float, z: float, axis: str, linear: bool
+) -> None:
+    g = _WALL[axis]
+    if linear:
+        g = g.with_options(time_interpolation="linear")
+    zc = np.concatenate([[0.0], Z_UNIFORM if axis == "uniform" else Z])
+    assert np.allclose(g.z, zc)
+    got = g.velocity(t, x, y, z)
+    for c, name in enumerate(("u", "v", "w")):
+        comp = np.concatenate([np.zeros((NT, 1, NY, NX), np.float32), _ARRAYS[name]], axis=1)
+        want = _reference(comp, zc, t, x, y, z, linear=linear)
+        assert got[c] == pytest.approx(want, abs=2e-5)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    steps=st.lists(st.floats(0.02, 20.0), min_size=1, max_size=12),
+    uniform=st.booleans(),
+    z0=st.floats(0.0, 5.0),
+)
+def test_height_lookup_on_any_axis(steps: list[float], uniform: bool, z0: float) -> None:
+    """The z cell (computed on a uniform axis, from the table otherwise) is the right one: the
+    interpolant of a convex profile u = z^2 matches numpy's piecewise-linear interpolation."""
+    dz = np.full(len(steps), steps[0]) if uniform else np.asarray(steps)
+    zc = z0 + np.concatenate([[0.0], np.cumsum(dz)])
+    u = np.broadcast_to((zc**2)[None, :, None, None, None], (1, zc.size, 2, 2, 3))
+    g = GriddedWind(u, zc, x0=0.0, dx=1.0, y0=0.0, dy=1.0, dt_frame=1.0, below_first_level="clamp")
+    z = np.concatenate([zc, np.linspace(zc[0] - 1.0, zc[-1] + 1.0, 997), zc + 1e-9, zc - 1e-9])
+    want = np.interp(z, zc, zc**2)
+    got = g.sample(0.0, 0.3, 0.6, z)[:, 0]
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6 * float(zc[-1] ** 2))
+
 
 def test_negative_coordinates_wrap_periodically() -> None:
     g = _SOURCES["hold"]
@@ -351,10 +407,35 @@ def test_info_and_memory(flow: Path) -> None:
     d = info(flow, z_max=20.0)
     assert d["dims"] == {"time": NT, "z": NZ, "y": NY, "x": NX}
     assert not d["z_uniform"]
-    assert d["resident_bytes"] <= load_gridded(flow, z_max=20.0).resident_bytes
-    assert load_gridded(flow, z_max=20.0).resident_bytes - d["resident_bytes"] < 4096  # tables
+    assert d["resident_bytes"] == load_gridded(flow, z_max=20.0).resident_bytes
+    assert d["full_bytes"] == load_gridded(flow).resident_bytes
     # the paper's record with 300 frames (2 s apart) on 64 x 64 x 33 levels stays well below 1 GB
     assert resident_bytes_estimate(300, 33, 64, 64) < 0.6e9
+
+
+@pytest.mark.parametrize("z_max", [None, 50.0, 20.0, 3.0])
+@pytest.mark.parametrize("below", ["wall", "clamp"])
+@pytest.mark.parametrize("which", ["chebyshev", "couette-fixture"])
+def test_resident_bytes_estimate_equals_the_loader(
+    flow: Path, z_max: float | None, below: str, which: str
+) -> None:
+    """The estimate (used before loading, e.g. for the Couette presets) cannot drift from what
+    the loader allocates: both go through the same level selection and array layout."""
+    path = (
+        flow
+        if which == "chebyshev"
+        else Path(__file__).resolve().parents[1] / "data" / "couette_tiny.nc"
+    )
+    if not path.is_file():
+        pytest.skip(f"{path} is not there")
+    g = load_gridded(path, z_max=z_max, below_first_level=below)  # type: ignore[arg-type]
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        z = ds["z"].values
+        nt, ny, nx = ds.sizes["time"], ds.sizes["y"], ds.sizes["x"]
+    lo, hi = level_range(z, z_max)
+    est = resident_bytes_estimate(nt, z[lo : hi + 1], ny, nx, below_first_level=below)  # type: ignore[arg-type]
+    assert g.resident_bytes == est
+    assert g.resident_bytes >= g.frames.nbytes
 
 
 def test_cli_info(flow: Path) -> None:

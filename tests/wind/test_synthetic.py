@@ -147,9 +147,10 @@ def test_matched_to_a_flow(small: Path) -> None:
 
 def test_wind_source_from_config() -> None:
     cfg = Config.model_validate(
-        {"wind": {"kind": "synthetic", "params": SMALL.model_dump(), "z_max": 40.0}}
+        {"tether": {"length": 40.0}, "wind": {"kind": "synthetic", "params": SMALL.model_dump()}}
     ).wind
     assert isinstance(cfg, SyntheticWindConfig)
+    assert cfg.z_max == 40.0  # follows the tether length
     w = SyntheticWind.from_config(cfg)
     assert w.describe()["kind"] == "synthetic"
     assert w.z[-1] >= 40.0

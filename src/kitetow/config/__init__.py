@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import tomli_w
-from pydantic import Field, ValidationError
+from pydantic import Field, ValidationError, ValidationInfo, field_validator
 
 from kitetow.config.base import ConfigError, StrictModel, format_validation_error
 from kitetow.config.physics import (
@@ -38,6 +38,7 @@ from kitetow.config.rl import (
     TrainConfig,
 )
 from kitetow.config.wind import (
+    Z_MAX_TETHER,
     ConstantWindConfig,
     GriddedWindConfig,
     LinearWindConfig,
@@ -46,6 +47,7 @@ from kitetow.config.wind import (
     SyntheticParams,
     SyntheticWindConfig,
     WindConfig,
+    resolve_z_max,
 )
 
 __all__ = [
@@ -99,9 +101,22 @@ class Config(StrictModel):
     train: TrainConfig = TrainConfig()
     evaluate: EvaluateConfig = EvaluateConfig()
 
+    @field_validator("wind")
+    @classmethod
+    def _z_max_follows_the_tether(cls, wind: Any, info: ValidationInfo) -> Any:
+        """Resolve ``wind.z_max = "tether"`` to the tether length; refuse one below it."""
+        tether = info.data.get("tether")  # absent if the tether section is invalid
+        return wind if tether is None else resolve_z_max(wind, tether.length)
+
     def replace(self, **sections: Any) -> Config:
-        """A copy with some sections replaced (validated again)."""
+        """A copy with some sections replaced (validated again).
+
+        A ``wind.z_max`` equal to the old tether length follows a new ``tether`` section.
+        """
         data = self.model_dump()
+        follows = data["wind"].get("z_max") == self.tether.length
+        if follows and "tether" in sections and "wind" not in sections:
+            data["wind"]["z_max"] = Z_MAX_TETHER
         for k, v in sections.items():
             data[k] = v.model_dump() if isinstance(v, StrictModel) else v
         return parse_config(data)

@@ -12,6 +12,11 @@ class ConfigError(ValueError):
     """A configuration file or value is invalid. The message names file, key path and value."""
 
 
+#: Error type of a rule that spans sections (raised with ``pydantic_core.PydanticCustomError``
+#: and the context ``key`` = the key path to name, ``value`` = its value).
+KEY_ERROR = "kitetow_key"
+
+
 class StrictModel(BaseModel):
     """Frozen pydantic model that rejects unknown keys and does not coerce strings to numbers."""
 
@@ -25,6 +30,9 @@ def format_validation_error(err: ValidationError, source: str | Path | None = No
     for e in err.errors():
         loc = ".".join(str(p) for p in e["loc"]) or "<root>"
         value: Any = e.get("input", None)
+        if e["type"] == KEY_ERROR:
+            ctx = e.get("ctx", {})
+            loc, value = str(ctx.get("key", loc)), ctx.get("value", value)
         if e["type"] == "extra_forbidden":
             lines.append(
                 f"{where}{loc} = {value!r}: unknown key (check the spelling; see docs/config.md)"

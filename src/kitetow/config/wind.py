@@ -6,11 +6,56 @@ All velocities are in m/s in the world frame (x streamwise, y spanwise, z up), h
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import Field, model_validator
+from pydantic_core import PydanticCustomError
 
-from kitetow.config.base import StrictModel
+from kitetow.config.base import KEY_ERROR, StrictModel
+from kitetow.config.physics import TetherConfig
+
+#: ``z_max = "tether"``: the highest held height is the tether length of the configuration.
+Z_MAX_TETHER: Literal["tether"] = "tether"
+#: A held-height limit: metres (> 0), ``"tether"``, or None (every level).
+ZMax = Annotated[float, Field(gt=0)] | Literal["tether"] | None
+
+
+def z_max_m(z_max: ZMax, tether_length: float | None = None) -> float | None:
+    """The highest held height [m] for a ``z_max`` setting.
+
+    ``"tether"`` is ``tether_length``; a section validated on its own (outside a
+    :class:`~kitetow.config.Config`, which resolves it from its ``tether`` section) uses the
+    default tether length.
+    """
+    if z_max == Z_MAX_TETHER:
+        if tether_length is None:
+            tether_length = float(TetherConfig.model_fields["length"].default)
+        return float(tether_length)
+    return None if z_max is None else float(z_max)
+
+
+_W = TypeVar("_W", bound=StrictModel)
+
+
+def resolve_z_max(wind: _W, tether_length: float) -> _W:
+    """``wind`` with ``z_max = "tether"`` replaced by ``tether_length`` [m] (other winds as given).
+
+    Raises a key error (``wind.z_max``, shown by :class:`~kitetow.config.ConfigError`) when
+    ``z_max`` is below the tether length: the kite flies up to the tether length, and the
+    levels above ``z_max`` are not held.
+    """
+    z_max = getattr(wind, "z_max", None)
+    if z_max == Z_MAX_TETHER:
+        return wind.model_copy(update={"z_max": float(tether_length)})
+    if z_max is not None and float(z_max) < tether_length:
+        raise PydanticCustomError(
+            KEY_ERROR,
+            "below the tether length (tether.length = {tether} m): the kite flies up to "
+            '{tether} m and only the levels up to z_max are held; use z_max = "tether" '
+            "(the default) or a height of at least {tether} m",
+            {"key": "wind.z_max", "value": z_max, "tether": tether_length},
+        )
+    return wind
 
 
 class ConstantWindConfig(StrictModel):
@@ -70,14 +115,21 @@ class GriddedWindConfig(StrictModel):
         0.0,
         description="height of the ground in the file's z coordinate [m] (z_file = z + z_offset)",
     )
-    z_max: float | None = Field(
-        50.0,
-        gt=0,
+    z_max: ZMax = Field(
+        Z_MAX_TETHER,
         description=(
-            "highest height above ground the kite can reach, normally the tether length [m]; only "
-            "levels up to the first one at or above it are held in memory; null keeps every level"
+            "highest height above ground the kite can reach [m]; only levels up to the first one "
+            "at or above it are held in memory; 'tether' = the tether length (resolved when the "
+            "configuration is loaded, so a dumped file shows the number); at least the tether "
+            "length; null keeps every level"
         ),
     )
+
+    @property
+    def z_max_m(self) -> float | None:
+        """``z_max`` as the loader uses it [m] (see :func:`z_max_m`)."""
+        return z_max_m(self.z_max)
+
     below_first_level: Literal["wall", "clamp"] = Field(
         "wall",
         description=(
@@ -248,11 +300,18 @@ class SyntheticWindConfig(StrictModel):
         False,
         description="start each episode at a flow time drawn in [0, series length) [s] (seeded)",
     )
-    z_max: float | None = Field(
-        50.0,
-        gt=0,
-        description="highest height the kite can reach [m]; levels above the next one are dropped",
+    z_max: ZMax = Field(
+        Z_MAX_TETHER,
+        description=(
+            "highest height the kite can reach [m]; levels above the next one are dropped; "
+            "'tether' = the tether length (resolved on load); at least the tether length"
+        ),
     )
+
+    @property
+    def z_max_m(self) -> float | None:
+        """``z_max`` as the loader uses it [m] (see :func:`z_max_m`)."""
+        return z_max_m(self.z_max)
 
 
 WindConfig = Annotated[

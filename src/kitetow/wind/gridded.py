@@ -28,10 +28,12 @@ Sampling rules (``docs/wind.md``)
   n_frames dt_frame seconds.
 * Every component is multiplied by ``amplification``.
 
-Memory: the frames are held as one float32 array ``(time, z, y, x, 3)`` (the three components
-of a grid point are adjacent, so one trilinear sample reads 4 short runs of memory per frame),
-restricted to the heights the kite can reach (``z_max``). :attr:`GriddedWind.resident_bytes`
-reports the size.
+Memory: the frames are held as one float32 array ``(time, z, y + 1, x + 1, 3)`` (the three
+components of a grid point are adjacent and the periodic images of the first row and column are
+stored, so one trilinear sample reads 4 runs of 6 floats per frame and never wraps between its
+corners), restricted to the heights the kite can reach (``z_max``).
+:attr:`GriddedWind.resident_bytes` reports the size (:func:`resident_bytes_estimate` before
+loading).
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -75,36 +77,42 @@ _REL_TOL = 1e-5  # uniform-spacing tolerance, relative to the spacing
 _CHUNK_BYTES = 64 * 2**20  # read the file in pieces of about this size per variable
 
 # ----------------------------------------------------------------------------- the data blob
-# The kernel's data is ONE float32 array (a tuple of one array, like the constant wind): the
-# physics step calls the sampler as a real function (it is an argument, so it is not inlined),
-# and the generated code increments and decrements the reference count of every array in the
-# tuple around each call (atomic operations, once per 1 ms step). Its layout:
-#   [0, 2 N_G)            the parameters G_*, each as a (hi, lo) float32 pair, value = hi + lo
-#                         (about 48 significant bits); the kernels read the lo part only where
-#                         float32 is not enough (_HI_LO), to keep the instruction count low
-#   [O_ROWS, +3 (nz+1))   the z rows (top, A, B), see _z_tables
-#   [G_O_LUT, +G_NL)      the z lookup table (row numbers, exact in float32)
-#   [G_O_FRAMES, ...)     the padded frames (t, z, y + 1, x + 1, 3), C order
-# A periodic coordinate q maps to s = q inv_d + c, with c = BIAS n - q0 inv_d, so that s >= 0
-# and the cell is trunc(s) mod n without a floor or an integer division (see _wrap).
-G_INV_DX, G_CX, G_NX, G_INV_NX = 0, 1, 2, 3  # 1/dx [1/m], offset [-], nx [-], 1/nx [-]
-G_INV_DY, G_CY, G_NY, G_INV_NY = 4, 5, 6, 7
-G_INV_DT, G_CT, G_NT, G_INV_NT = 8, 9, 10, 11  # 1/dt_frame [1/s], offset, n_frames, 1/n_frames
-G_LUT_INV, G_LUT_C = 12, 13  # z lookup table: bin = trunc(z * G_LUT_INV + G_LUT_C) [1/m, -]
-G_AMP = 14  # amplification [-]
-G_ST_T, G_ST_Z, G_ST_Y = 15, 16, 17  # element strides of a frame, a level and a row [-]
-G_KZ_MAX = 18  # index of the highest cell, nz - 2 [-]
-G_B_MAX = 19  # largest valid index of a sample's first corner (memory safety) [-]
-G_O_LUT, G_NL, G_O_FRAMES = 20, 21, 22  # offset and length of the table, offset of the frames
-N_G = 23
-O_ROWS = 2 * N_G
+# The kernel's data is ONE float32 array (a tuple of one array, like the constant wind), laid
+# out as
+#   [0, 2 N_G)              the parameters G_*, each as a (hi, lo) float32 pair, value = hi + lo
+#                           (about 48 significant bits); the kernels read the lo part only where
+#                           float32 is not enough (_HI_LO)
+#   [G_O_LUT, +_REC G_NL)  the z lookup table of a non-uniform z axis (empty for a uniform one):
+#                           one record of _REC floats per bin, see _z_tables
+#   [G_O_FRAMES, ...)       the padded frames (t, z, y + 1, x + 1, 3), C order, 64-byte aligned
+# A periodic coordinate q maps to s = q inv_d + c (c = -q0 inv_d, cells from the first point);
+# inside the box (0 <= s < n) the cell is trunc(s), otherwise the biased s_b = q inv_d + c_b,
+# c_b = c + BIAS n, is positive and the cell is trunc(s_b) mod n without a floor or an integer
+# division (see _periodic).
+G_INV_DX, G_CX, G_CBX, G_NX, G_INV_NX = 0, 1, 2, 3, 4  # 1/dx [1/m], offsets [-], nx, 1/nx [-]
+G_INV_DY, G_CY, G_CBY, G_NY, G_INV_NY = 5, 6, 7, 8, 9
+G_INV_DT, G_CT, G_CBT, G_NT, G_INV_NT = 10, 11, 12, 13, 14  # 1/dt_frame [1/s], ..., n_frames
+G_Z_UNIFORM = 15  # 1: uniform levels, the cell is computed; 0: the lookup table is used [-]
+G_INV_DZ, G_CZ, G_Z_TOP = 16, 17, 18  # uniform z: 1/dz [1/m], -z_0/dz [-], nz - 1 [-]
+G_LUT_INV, G_LUT_C, G_NL, G_O_LUT = 19, 20, 21, 22  # table: bin = trunc(z G_LUT_INV + G_LUT_C)
+G_AMP = 23  # amplification [-]
+G_ST_T, G_ST_Z, G_ST_Y = 24, 25, 26  # element strides of a frame, a level and a row [-]
+G_KZ_MAX = 27  # index of the highest cell, nz - 2 [-]
+G_B_MAX = 28  # largest valid index of a sample's first corner (memory safety) [-]
+G_O_FRAMES = 29  # offset of the frames [-]
+N_G = 30
 #: Parameters read as hi + lo; the others are read as float32 (integers below 2**24, checked).
-_HI_LO = (G_INV_DX, G_CX, G_INV_DY, G_CY, G_INV_DT, G_CT, G_ST_T, G_B_MAX)
+_HI_LO = (
+    G_INV_DX, G_CX, G_CBX, G_INV_DY, G_CY, G_CBY, G_INV_DT, G_CT, G_CBT,
+    G_INV_DZ, G_CZ, G_LUT_INV, G_LUT_C, G_AMP, G_ST_T, G_B_MAX,
+)  # fmt: skip
 _F32_INT_LIMIT = 2**24
+_REC = 8  # floats per table record: top, (A, B, k) below it, (A, B, dk) from it up, padding
 #: Multiples of the period added to x and y cells (exact for |x| < 4e6 cells) and to frames.
 _BIAS_XY = float(2**22)
 _BIAS_T = float(2**10)
 _S_LIMIT = 1.0e15  # |s| beyond this is clamped before the conversion to an integer
+_UNIFORM_RTOL = 1e-9  # a z axis is uniform when its spacings agree to this (relative)
 
 
 class GriddedWindError(ValueError):
@@ -112,27 +120,147 @@ class GriddedWindError(ValueError):
 
 
 # ============================================================================ compiled kernels
+# The samplers are inlined into the physics step (kitetow._jit.call_wind). What a sample costs
+# there is mostly the latency from the kite position to the velocity, which the next step waits
+# for: the helpers keep that chain short (no division, no floor, no search; the cell inside the
+# box without a modulo; x and y blended before z, so that the height fraction, which needs a
+# table read on a non-uniform axis, enters last). Indices are unsigned (no negative-index code).
+
+
 @njit_inline
-def _wrap(q: float, inv_d: float, c: float, n: int, inv_n: float) -> tuple[int, float]:
+def _hl(a: np.ndarray, g: int) -> float:
+    """Parameter ``g`` of the blob ``a`` as hi + lo (float64)."""
+    return np.float64(a[2 * g]) + np.float64(a[2 * g + 1])
+
+
+@njit_inline
+def _periodic(
+    q: float, inv_d: float, c: float, cb: float, n: int, nf: float, inv_n: float
+) -> tuple[int, float]:
     """Periodic cell index in [0, n) and fraction in the cell of coordinate ``q``.
 
-    ``s = q inv_d + c`` is positive for every coordinate in range, so truncation is the floor;
-    ``trunc(s / n)`` computed in floating point may be off by one next to a multiple of n,
-    which the two corrections fix.
+    ``s = q inv_d + c`` counts cells from the first grid point; inside the box the cell is
+    trunc(s). Elsewhere ``s_b = q inv_d + cb`` is positive for every coordinate in range, so
+    truncation is the floor; ``trunc(s_b / n)`` computed in floating point may be off by one
+    next to a multiple of n, which the two corrections fix. A non-finite or absurd coordinate
+    still gives a valid index (its fraction stays NaN / meaningless).
     """
     s = q * inv_d + c
-    sc = s if s > -_S_LIMIT else -_S_LIMIT  # a non-finite or absurd coordinate still gives a
-    sc = sc if sc < _S_LIMIT else _S_LIMIT  # valid index (its fraction stays NaN / meaningless)
+    if s >= 0.0 and s < nf:
+        i = int(s)
+        return i, s - float(i)
+    sb = q * inv_d + cb
+    sc = sb if sb > -_S_LIMIT else -_S_LIMIT
+    sc = sc if sc < _S_LIMIT else _S_LIMIT
     i = int(sc)
-    m = int(sc * inv_n)
-    i0 = i - m * n
+    i0 = i - int(sc * inv_n) * n
     if i0 >= n:
         i0 -= n
     if i0 < 0:
         i0 += n
-    i0 = 0 if i0 < 0 else i0
+    i0 = 0 if i0 < 0 else i0  # only for an absurd coordinate
     i0 = n - 1 if i0 >= n else i0
-    return i0, s - float(i)
+    return i0, sb - float(i)
+
+
+@njit_inline
+def _level(a: np.ndarray, z: float) -> tuple[int, float]:
+    """Cell index (lower level, in [0, nz - 2]) and fraction in the cell of height ``z``.
+
+    Below the lowest level the fraction is 0, above the highest 1 (the values of those levels).
+    Uniform levels: computed. Otherwise one read of the table record of z's bin (the bins are
+    narrower than the thinnest cell, so a record holds at most one level: a compare selects the
+    cell below or above it). A NaN height gives a valid index and a NaN fraction.
+    """
+    if a[2 * G_Z_UNIFORM] != 0.0:
+        u = z * _hl(a, G_INV_DZ) + _hl(a, G_CZ)
+        top = np.float64(a[2 * G_Z_TOP])
+        f = top if u > top else u  # NaN stays NaN
+        f = 0.0 if f < 0.0 else f
+        b = f if f > 0.0 else 0.0  # NaN -> 0
+        k = int(b)
+        kmax = int(a[2 * G_KZ_MAX])
+        k = kmax if k > kmax else k
+        return k, f - float(k)
+    last = np.float64(a[2 * G_NL]) - 1.0
+    zb = z * _hl(a, G_LUT_INV) + _hl(a, G_LUT_C)
+    zb = zb if zb > 0.0 else 0.0  # NaN -> bin 0, the "below" record (the fraction stays NaN)
+    zb = zb if zb < last else last
+    r = np.uint64(int(a[2 * G_O_LUT])) + np.uint64(_REC) * np.uint64(int(zb))
+    # both candidates are computed and the result selected (a load from a selected address
+    # would put a second memory read on the chain)
+    f0 = z * np.float64(a[r + np.uint64(1)]) + np.float64(a[r + np.uint64(2)])
+    f1 = z * np.float64(a[r + np.uint64(4)]) + np.float64(a[r + np.uint64(5)])
+    k = int(a[r + np.uint64(3)])
+    dk = int(a[r + np.uint64(6)])
+    if z >= np.float64(a[r]):
+        return k + dk, f1
+    return k, f0
+
+
+@njit_inline
+def _cell(
+    a: np.ndarray, x: float, y: float, z: float
+) -> tuple[int, float, float, float, float, float]:
+    """Offset of the first corner of the cell of (x, y, z) in frame 0, and the weights.
+
+    Returns ``(offset, gx, fx, gy, fy, fz)``: x weights (1 - f, f) times the amplification, y
+    weights, z fraction.
+    """
+    kz, fz = _level(a, z)
+    j0, fy = _periodic(
+        y, _hl(a, G_INV_DY), _hl(a, G_CY), _hl(a, G_CBY),
+        int(a[2 * G_NY]), np.float64(a[2 * G_NY]), np.float64(a[2 * G_INV_NY]),
+    )  # fmt: skip
+    i0, fx = _periodic(
+        x, _hl(a, G_INV_DX), _hl(a, G_CX), _hl(a, G_CBX),
+        int(a[2 * G_NX]), np.float64(a[2 * G_NX]), np.float64(a[2 * G_INV_NX]),
+    )  # fmt: skip
+    sz = int(a[2 * G_ST_Z])
+    sy = int(a[2 * G_ST_Y])
+    off = int(a[2 * G_O_FRAMES]) + kz * sz + j0 * sy + i0 * 3
+    amp = _hl(a, G_AMP)
+    return off, amp * (1.0 - fx), amp * fx, 1.0 - fy, fy, fz
+
+
+@njit_inline
+def _frame(a: np.ndarray, t: float) -> tuple[int, int, float]:
+    """Frame k of flow time ``t``, the next frame k + 1 (mod n_frames) and the fraction [-]."""
+    nt = int(a[2 * G_NT])
+    k, ft = _periodic(
+        t, _hl(a, G_INV_DT), _hl(a, G_CT), _hl(a, G_CBT),
+        nt, np.float64(a[2 * G_NT]), np.float64(a[2 * G_INV_NT]),
+    )  # fmt: skip
+    k1 = k + 1
+    k1 = 0 if k1 >= nt else k1
+    return k, k1, ft
+
+
+@njit_inline
+def _start(a: np.ndarray, off: int, k: int) -> np.uint64:
+    """Blob index of the first corner in frame ``k``, clamped into the blob (memory safety:
+    only a non-finite or absurd position gets clamped)."""
+    st_t = int(_hl(a, G_ST_T))
+    pmax = np.uint64(int(_hl(a, G_B_MAX)))
+    p = np.uint64(off + k * st_t)
+    return pmax if p > pmax else p
+
+
+@njit_inline
+def _bilinear(
+    a: np.ndarray, p: np.uint64, sy: np.uint64, gx: float, fx: float, gy: float, fy: float
+) -> tuple[float, float, float]:
+    """The three components blended over the 4 corners of one level, first corner at ``p``."""
+    o = np.uint64(3)
+    q = p + sy
+    p1 = p + np.uint64(1)
+    p2 = p + np.uint64(2)
+    q1 = q + np.uint64(1)
+    q2 = q + np.uint64(2)
+    u = gy * (gx * a[p] + fx * a[p + o]) + fy * (gx * a[q] + fx * a[q + o])
+    v = gy * (gx * a[p1] + fx * a[p1 + o]) + fy * (gx * a[q1] + fx * a[q1 + o])
+    w = gy * (gx * a[p2] + fx * a[p2 + o]) + fy * (gx * a[q2] + fx * a[q2 + o])
+    return u, v, w
 
 
 @njit_inline
@@ -141,99 +269,20 @@ def gridded_hold_kernel(
 ) -> tuple[float, float, float]:
     """Trilinear in space, zero-order hold in time (the paper's rule).
 
-    ``data = (blob,)``, one float32 array holding parameters, z tables and padded frames
+    ``data = (blob,)``, one float32 array holding parameters, z table and padded frames
     (layout: the comment above :data:`G_INV_DX`). Inlined into the physics step at numba-IR
     level (``njit_inline``), like every sampler.
     """
     a = data[0]
-    # height: table bin -> row (below / cell / above), then the affine fraction of that row
-    nl = int(np.float64(a[2 * G_NL]))
-    o_lut = int(np.float64(a[2 * G_O_LUT]))
-    lut_inv = np.float64(a[2 * G_LUT_INV])
-    lut_c = np.float64(a[2 * G_LUT_C])
-    zb: float = z * lut_inv + lut_c
-    zb = zb if zb > -1.0 else -1.0  # also maps NaN to the "below" row (fz stays NaN)
-    zb = zb if zb < _S_LIMIT else _S_LIMIT
-    b = int(zb)
-    b = 0 if b < 0 else b
-    b = nl - 1 if b > nl - 1 else b
-    r = int(a[o_lut + b])
-    # rarely a step: the bins are no wider than a cell; the last row starts at +inf
-    while z >= np.float64(a[O_ROWS + 3 * r]):
-        r += 1
-    fz = z * np.float64(a[O_ROWS + 3 * r + 1]) + np.float64(a[O_ROWS + 3 * r + 2])
-    kz = r - 1
-    kz = 0 if kz < 0 else kz
-    kmax = int(np.float64(a[2 * G_KZ_MAX]))
-    kz = kmax if kz > kmax else kz
-    j0, fy = _wrap(
-        y,
-        np.float64(a[2 * G_INV_DY]) + np.float64(a[2 * G_INV_DY + 1]),
-        np.float64(a[2 * G_CY]) + np.float64(a[2 * G_CY + 1]),
-        int(np.float64(a[2 * G_NY])),
-        np.float64(a[2 * G_INV_NY]),
-    )
-    i0, fx = _wrap(
-        x,
-        np.float64(a[2 * G_INV_DX]) + np.float64(a[2 * G_INV_DX + 1]),
-        np.float64(a[2 * G_CX]) + np.float64(a[2 * G_CX + 1]),
-        int(np.float64(a[2 * G_NX])),
-        np.float64(a[2 * G_INV_NX]),
-    )
-    k, _ = _wrap(
-        t,
-        np.float64(a[2 * G_INV_DT]) + np.float64(a[2 * G_INV_DT + 1]),
-        np.float64(a[2 * G_CT]) + np.float64(a[2 * G_CT + 1]),
-        int(np.float64(a[2 * G_NT])),
-        np.float64(a[2 * G_INV_NT]),
-    )
-    st_t = int(np.float64(a[2 * G_ST_T]) + np.float64(a[2 * G_ST_T + 1]))
-    sz = int(np.float64(a[2 * G_ST_Z]))
-    sy = int(np.float64(a[2 * G_ST_Y]))
-    o_frames = int(np.float64(a[2 * G_O_FRAMES]))
-    pmax = np.uint64(int(np.float64(a[2 * G_B_MAX]) + np.float64(a[2 * G_B_MAX + 1])))
-    p = np.uint64(o_frames + k * st_t + kz * sz + j0 * sy + i0 * 3)
-    p = pmax if p > pmax else p  # only a non-finite position gets here; keeps reads in bounds
-    p01 = p + np.uint64(sy)
-    p10 = p + np.uint64(sz)
-    p11 = p10 + np.uint64(sy)
-    amp = np.float64(a[2 * G_AMP])
-    gz = amp * (1.0 - fz)
-    fz = amp * fz
-    gy = 1.0 - fy
-    gx = 1.0 - fx
-    w00 = gz * gy
-    w01 = gz * fy
-    w10 = fz * gy
-    w11 = fz * fy
-    c000 = w00 * gx
-    c001 = w00 * fx
-    c010 = w01 * gx
-    c011 = w01 * fx
-    c100 = w10 * gx
-    c101 = w10 * fx
-    c110 = w11 * gx
-    c111 = w11 * fx
-    o = np.uint64(3)
-    one = np.uint64(1)
-    u = ((c000 * a[p] + c001 * a[p + o]) + (c010 * a[p01] + c011 * a[p01 + o])) + (
-        (c100 * a[p10] + c101 * a[p10 + o]) + (c110 * a[p11] + c111 * a[p11 + o])
-    )
-    p += one
-    p01 += one
-    p10 += one
-    p11 += one
-    v = ((c000 * a[p] + c001 * a[p + o]) + (c010 * a[p01] + c011 * a[p01 + o])) + (
-        (c100 * a[p10] + c101 * a[p10 + o]) + (c110 * a[p11] + c111 * a[p11 + o])
-    )
-    p += one
-    p01 += one
-    p10 += one
-    p11 += one
-    w = ((c000 * a[p] + c001 * a[p + o]) + (c010 * a[p01] + c011 * a[p01 + o])) + (
-        (c100 * a[p10] + c101 * a[p10 + o]) + (c110 * a[p11] + c111 * a[p11 + o])
-    )
-    return u, v, w
+    off, gx, fx, gy, fy, fz = _cell(a, x, y, z)
+    k, _, _ = _frame(a, t)
+    p = _start(a, off, k)
+    sy = np.uint64(int(a[2 * G_ST_Y]))
+    sz = np.uint64(int(a[2 * G_ST_Z]))
+    u0, v0, w0 = _bilinear(a, p, sy, gx, fx, gy, fy)
+    u1, v1, w1 = _bilinear(a, p + sz, sy, gx, fx, gy, fy)
+    gz = 1.0 - fz
+    return gz * u0 + fz * u1, gz * v0 + fz * v1, gz * w0 + fz * w1
 
 
 @njit_inline
@@ -245,110 +294,21 @@ def gridded_linear_kernel(
     ``data`` as for :func:`gridded_hold_kernel`; 16 corners instead of 8.
     """
     a = data[0]
-    nl = int(np.float64(a[2 * G_NL]))
-    o_lut = int(np.float64(a[2 * G_O_LUT]))
-    lut_inv = np.float64(a[2 * G_LUT_INV])
-    lut_c = np.float64(a[2 * G_LUT_C])
-    zb: float = z * lut_inv + lut_c
-    zb = zb if zb > -1.0 else -1.0  # also maps NaN to the "below" row (fz stays NaN)
-    zb = zb if zb < _S_LIMIT else _S_LIMIT
-    b = int(zb)
-    b = 0 if b < 0 else b
-    b = nl - 1 if b > nl - 1 else b
-    r = int(a[o_lut + b])
-    while z >= np.float64(a[O_ROWS + 3 * r]):
-        r += 1
-    fz = z * np.float64(a[O_ROWS + 3 * r + 1]) + np.float64(a[O_ROWS + 3 * r + 2])
-    kz = r - 1
-    kz = 0 if kz < 0 else kz
-    kmax = int(np.float64(a[2 * G_KZ_MAX]))
-    kz = kmax if kz > kmax else kz
-    j0, fy = _wrap(
-        y,
-        np.float64(a[2 * G_INV_DY]) + np.float64(a[2 * G_INV_DY + 1]),
-        np.float64(a[2 * G_CY]) + np.float64(a[2 * G_CY + 1]),
-        int(np.float64(a[2 * G_NY])),
-        np.float64(a[2 * G_INV_NY]),
-    )
-    i0, fx = _wrap(
-        x,
-        np.float64(a[2 * G_INV_DX]) + np.float64(a[2 * G_INV_DX + 1]),
-        np.float64(a[2 * G_CX]) + np.float64(a[2 * G_CX + 1]),
-        int(np.float64(a[2 * G_NX])),
-        np.float64(a[2 * G_INV_NX]),
-    )
-    nt = int(np.float64(a[2 * G_NT]))
-    k, ft = _wrap(
-        t,
-        np.float64(a[2 * G_INV_DT]) + np.float64(a[2 * G_INV_DT + 1]),
-        np.float64(a[2 * G_CT]) + np.float64(a[2 * G_CT + 1]),
-        nt,
-        np.float64(a[2 * G_INV_NT]),
-    )
-    k1 = k + 1
-    k1 = 0 if k1 == nt else k1
-    st_t = int(np.float64(a[2 * G_ST_T]) + np.float64(a[2 * G_ST_T + 1]))
-    sz = int(np.float64(a[2 * G_ST_Z]))
-    sy = int(np.float64(a[2 * G_ST_Y]))
-    o_frames = int(np.float64(a[2 * G_O_FRAMES]))
-    pmax = np.uint64(int(np.float64(a[2 * G_B_MAX]) + np.float64(a[2 * G_B_MAX + 1])))
-    cell = o_frames + kz * sz + j0 * sy + i0 * 3
-    p = np.uint64(cell + k * st_t)
-    p = pmax if p > pmax else p
-    q = np.uint64(cell + k1 * st_t)
-    q = pmax if q > pmax else q
-    p01 = p + np.uint64(sy)
-    p10 = p + np.uint64(sz)
-    p11 = p10 + np.uint64(sy)
-    q01 = q + np.uint64(sy)
-    q10 = q + np.uint64(sz)
-    q11 = q10 + np.uint64(sy)
-    amp = np.float64(a[2 * G_AMP])
-    gt = amp * (1.0 - ft)
-    ft = amp * ft
+    off, gx, fx, gy, fy, fz = _cell(a, x, y, z)
+    k, k1, ft = _frame(a, t)
+    p = _start(a, off, k)
+    q = _start(a, off, k1)
+    sy = np.uint64(int(a[2 * G_ST_Y]))
+    sz = np.uint64(int(a[2 * G_ST_Z]))
+    gt = 1.0 - ft
+    u0, v0, w0 = _bilinear(a, p, sy, gx, fx, gy, fy)
+    u1, v1, w1 = _bilinear(a, q, sy, gx, fx, gy, fy)
+    u2, v2, w2 = _bilinear(a, p + sz, sy, gx, fx, gy, fy)
+    u3, v3, w3 = _bilinear(a, q + sz, sy, gx, fx, gy, fy)
+    lu, lv, lw = gt * u0 + ft * u1, gt * v0 + ft * v1, gt * w0 + ft * w1  # lower level
+    hu, hv, hw = gt * u2 + ft * u3, gt * v2 + ft * v3, gt * w2 + ft * w3  # upper level
     gz = 1.0 - fz
-    gy = 1.0 - fy
-    gx = 1.0 - fx
-    w00 = gz * gy
-    w01 = gz * fy
-    w10 = fz * gy
-    w11 = fz * fy
-    c000 = w00 * gx
-    c001 = w00 * fx
-    c010 = w01 * gx
-    c011 = w01 * fx
-    c100 = w10 * gx
-    c101 = w10 * fx
-    c110 = w11 * gx
-    c111 = w11 * fx
-    o = np.uint64(3)
-    one = np.uint64(1)
-    res0 = 0.0
-    res1 = 0.0
-    res2 = 0.0
-    for c in range(3):
-        s0 = ((c000 * a[p] + c001 * a[p + o]) + (c010 * a[p01] + c011 * a[p01 + o])) + (
-            (c100 * a[p10] + c101 * a[p10 + o]) + (c110 * a[p11] + c111 * a[p11 + o])
-        )
-        s1 = ((c000 * a[q] + c001 * a[q + o]) + (c010 * a[q01] + c011 * a[q01 + o])) + (
-            (c100 * a[q10] + c101 * a[q10 + o]) + (c110 * a[q11] + c111 * a[q11 + o])
-        )
-        val = gt * s0 + ft * s1
-        if c == 0:
-            res0 = val
-        elif c == 1:
-            res1 = val
-        else:
-            res2 = val
-        p += one
-        p01 += one
-        p10 += one
-        p11 += one
-        q += one
-        q01 += one
-        q10 += one
-        q11 += one
-    return res0, res1, res2
+    return gz * lu + fz * hu, gz * lv + fz * hv, gz * lw + fz * hw
 
 
 @njit
@@ -398,32 +358,96 @@ def _uniform_spacing(values: NDArray[np.float64], what: str, where: str) -> floa
     return step
 
 
-def _z_tables(
-    zk: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
-    """Rows and lookup table for levels ``zk`` (heights above the ground, kite coordinate).
+class _ZAxis(NamedTuple):
+    """How the sampler finds the cell of a height (see :func:`_z_tables`)."""
 
-    Row 0 is "below the lowest level" (fraction 0 of cell 0), rows 1..nz-1 are the cells
-    (fraction = z A + B), row nz is "above the highest level" (fraction 1 of the last cell);
-    each row also holds the height where the next row starts (+inf for the last). The table
-    maps a uniform bin of height, no wider than the thinnest cell, to the row at its bottom.
-    Returns ``(rows (nz+1, 3), table, bins per metre, bin offset)``.
+    uniform: bool
+    inv_dz: float  # uniform: 1 / spacing [1/m]
+    c: float  # uniform: -z_0 / spacing [-]
+    table: NDArray[np.float32]  # non-uniform: (bins, _REC) records, else empty
+    lut_inv: float  # non-uniform: bins per metre [1/m]
+    lut_c: float  # non-uniform: bin offset [-]
+
+
+def _z_tables(zk: NDArray[np.float64]) -> _ZAxis:
+    """Cell lookup for levels ``zk`` (heights above the ground, kite coordinate, >= 2 levels).
+
+    A uniform axis needs no table: cell and fraction follow from (z - z_0) / dz. Otherwise the
+    heights are cut into uniform bins (bin 0 below ``zk[0]``, the last one from ``zk[-1]`` up)
+    narrower than the thinnest cell, so that a bin contains at most one level. A bin's record is
+    ``(top, A0, B0, k0, A1, B1, dk, 0)``: below ``top`` (the level inside the bin as float32, as
+    the kernel compares it; +inf if none) the fraction is z A0 + B0 in cell k0, from it up z A1 +
+    B1 in cell k0 + dk. The rows are: below the lowest level fraction 0 of cell 0, in cell k the
+    affine map of the cell, above the highest level fraction 1 of the last cell.
     """
     nz = zk.size
-    rows = np.zeros((nz + 1, 3))
-    rows[0] = (zk[0], 0.0, 0.0)
     dz = np.diff(zk)
-    rows[1:nz, 0] = zk[1:]
-    rows[1:nz, 1] = 1.0 / dz
-    rows[1:nz, 2] = -zk[:-1] / dz
-    rows[nz] = (np.inf, 0.0, 1.0)
     span = float(zk[-1] - zk[0])
-    n_bins = int(min(max(math.ceil(span / float(np.min(dz))) + 1, 2), 1 << 20))
-    inv = n_bins / span
-    edges = zk[0] + np.arange(n_bins) / inv
-    cells = np.clip(np.searchsorted(zk, edges, side="right") - 1, 0, nz - 2)
-    lut = np.concatenate([[0], cells + 1, [nz]]).astype(np.float64)
-    return rows, lut, inv, 1.0 - float(zk[0]) * inv
+    step = span / (nz - 1)
+    empty = np.zeros((0, _REC), dtype=np.float32)
+    if float(np.max(np.abs(dz - step))) <= _UNIFORM_RTOL * step:
+        return _ZAxis(True, 1.0 / step, -float(zk[0]) / step, empty, 0.0, 0.0)
+    rows = np.zeros((nz + 1, 3))  # (A, B, k) of row r: r = 0 below, r = nz above
+    rows[1:nz, 0] = 1.0 / dz
+    rows[1:nz, 1] = -zk[:-1] / dz
+    rows[1:nz, 2] = np.arange(nz - 1)
+    rows[nz] = (0.0, 1.0, nz - 2)
+    tops = zk.astype(np.float32).astype(np.float64)  # the row r + 1 starts at tops[r]
+    n_bins = math.ceil(span / float(np.min(dz)) * (1.0 + 1e-3)) + 1
+    while True:
+        inv = n_bins / span
+        edges = zk[0] + np.arange(n_bins + 1) / inv
+        lo = np.searchsorted(tops, np.concatenate([[-np.inf], edges]), side="right")
+        hi = np.searchsorted(tops, np.concatenate([edges, [np.inf]]), side="left")
+        if int(np.max(hi - lo)) <= 1:
+            break
+        if n_bins >= 1 << 20:
+            raise GriddedWindError(
+                f"coordinate 'z': levels too close for the sampler's table (thinnest cell {float(np.min(dz)):g} m)"
+            )
+        n_bins = min(2 * n_bins, 1 << 20)
+    table = np.zeros((n_bins + 2, _REC))
+    table[:, 0] = np.where(hi > lo, tops[np.minimum(lo, nz - 1)], np.inf)
+    table[:, 1:4] = rows[lo]
+    table[:, 4:6] = rows[hi, :2]
+    table[:, 6] = rows[hi, 2] - rows[lo, 2]  # the cell above the level, relative
+    return _ZAxis(False, 0.0, 0.0, table.astype(np.float32), inv, 1.0 - float(zk[0]) * inv)
+
+
+def _blob_layout(
+    nt: int, zk: NDArray[np.float64], ny: int, nx: int
+) -> tuple[_ZAxis, int, int, int]:
+    """``(z axis, table offset, frames offset, blob length)`` for ``nt`` frames on levels ``zk``
+    (heights above the ground, ground level included) of an ``ny`` x ``nx`` grid [elements]."""
+    zt = _z_tables(zk)
+    o_lut = -(-2 * N_G // _REC) * _REC  # table records aligned to 32 bytes
+    o_frames = -(-(o_lut + zt.table.size) // 16) * 16  # frames aligned to 64 bytes
+    return zt, o_lut, o_frames, o_frames + nt * zk.size * (ny + 1) * (nx + 1) * 3
+
+
+def _held_levels(
+    z: ArrayLike, z_offset: float, below_first_level: BelowFirstLevel, source: str
+) -> tuple[NDArray[np.float64], bool]:
+    """The levels the sampler holds (file coordinate) and whether a ground level was added."""
+    if below_first_level not in ("wall", "clamp"):
+        raise GriddedWindError(
+            f"{source}: below_first_level = {below_first_level!r}; valid: wall, clamp"
+        )
+    if not math.isfinite(z_offset):
+        raise GriddedWindError(f"{source}: z_offset = {z_offset!r} must be finite")
+    zc = np.asarray(z, dtype=np.float64)
+    if zc.ndim != 1 or zc.size < 1 or not np.all(np.isfinite(zc)) or not np.all(np.diff(zc) > 0):
+        raise GriddedWindError(
+            f"{source}: coordinate 'z' must be finite and strictly increasing, got {zc}"
+        )
+    wall = below_first_level == "wall" and zc[0] > z_offset
+    if wall:
+        zc = np.concatenate([[float(z_offset)], zc])
+    if zc.size < 2:
+        raise GriddedWindError(
+            f"{source}: coordinate 'z': at least 2 levels are needed, got {zc.size}"
+        )
+    return zc, bool(wall)
 
 
 def _hi_lo(values: NDArray[np.float64]) -> NDArray[np.float32]:
@@ -526,41 +550,18 @@ class GriddedWind(WindSource):
         The view is ``(nt, nz, ny, nx, 3)``, the levels of the file (the added ground level,
         if any, is zero already).
         """
-        if below_first_level not in ("wall", "clamp"):
-            raise GriddedWindError(
-                f"{source}: below_first_level = {below_first_level!r}; valid: wall, clamp"
-            )
-        if not math.isfinite(z_offset):
-            raise GriddedWindError(f"{source}: z_offset = {z_offset!r} must be finite")
-        zc = np.asarray(z, dtype=np.float64)
-        if (
-            zc.ndim != 1
-            or zc.size < 1
-            or not np.all(np.isfinite(zc))
-            or not np.all(np.diff(zc) > 0)
-        ):
-            raise GriddedWindError(
-                f"{source}: coordinate 'z' must be finite and strictly increasing, got {zc}"
-            )
-        wall = below_first_level == "wall" and zc[0] > z_offset
-        if wall:
-            zc = np.concatenate([[float(z_offset)], zc])
-        if zc.size < 2:
-            raise GriddedWindError(
-                f"{source}: coordinate 'z': at least 2 levels are needed, got {zc.size}"
-            )
-        rows, lut, lut_inv, lut_c = _z_tables(zc - z_offset)
+        zc, wall = _held_levels(z, z_offset, below_first_level, source)
+        try:
+            zt, o_lut, o_frames, size = _blob_layout(nt, zc - z_offset, ny, nx)
+        except GriddedWindError as err:
+            raise GriddedWindError(f"{source}: {err}") from None
         nz = zc.size
-        o_lut = O_ROWS + rows.size
-        o_frames = -(-(o_lut + lut.size) // 16) * 16  # 64-byte aligned start of the frames
-        n_frames_el = nt * nz * (ny + 1) * (nx + 1) * 3
-        blob = np.zeros(o_frames + n_frames_el, dtype=np.float32)
-        blob[O_ROWS:o_lut] = rows.reshape(-1).astype(np.float32)
-        blob[o_lut : o_lut + lut.size] = lut.astype(np.float32)
+        blob = np.zeros(size, dtype=np.float32)
+        blob[o_lut : o_lut + zt.table.size] = zt.table.reshape(-1)
         self._blob = blob
         self._z = zc
         self._wall = wall
-        self._tables = (lut_inv, lut_c, o_lut, int(lut.size), o_frames)
+        self._tables = (zt, o_lut)
         self._padded = blob[o_frames:].reshape(nt, nz, ny + 1, nx + 1, 3)
         return self._padded[:, int(wall) :, :ny, :nx, :]
 
@@ -601,40 +602,33 @@ class GriddedWind(WindSource):
         _pad_periodic(padded)
         nt, nz, ny1, nx1, _ = padded.shape
         ny, nx = ny1 - 1, nx1 - 1
-        lut_inv, lut_c, o_lut, n_lut, o_frames = self._tables
+        zt, o_lut = self._tables
+        o_frames = self._blob.size - padded.size
         st_y = nx1 * 3
         st_z = ny1 * st_y
         par = np.zeros(N_G)
-        par[G_INV_DX], par[G_CX], par[G_NX], par[G_INV_NX] = (
-            1.0 / dx,
-            _BIAS_XY * nx - x0 / dx,
-            nx,
-            1.0 / nx,
-        )
-        par[G_INV_DY], par[G_CY], par[G_NY], par[G_INV_NY] = (
-            1.0 / dy,
-            _BIAS_XY * ny - y0 / dy,
-            ny,
-            1.0 / ny,
-        )
-        par[G_INV_DT], par[G_CT], par[G_NT], par[G_INV_NT] = (
-            1.0 / dt_frame,
-            _BIAS_T * nt,
-            nt,
-            1.0 / nt,
-        )
-        par[G_LUT_INV], par[G_LUT_C] = lut_inv, lut_c
+        for (g_inv, g_c, g_cb, g_n, g_inv_n), n, d, q0, bias in (
+            ((G_INV_DX, G_CX, G_CBX, G_NX, G_INV_NX), nx, dx, x0, _BIAS_XY),
+            ((G_INV_DY, G_CY, G_CBY, G_NY, G_INV_NY), ny, dy, y0, _BIAS_XY),
+            ((G_INV_DT, G_CT, G_CBT, G_NT, G_INV_NT), nt, dt_frame, 0.0, _BIAS_T),
+        ):
+            par[g_inv], par[g_c], par[g_cb] = 1.0 / d, -q0 / d, bias * n - q0 / d
+            par[g_n], par[g_inv_n] = n, 1.0 / n
+        par[G_Z_UNIFORM], par[G_INV_DZ], par[G_CZ] = float(zt.uniform), zt.inv_dz, zt.c
+        par[G_Z_TOP] = nz - 1
+        par[G_LUT_INV], par[G_LUT_C] = zt.lut_inv, zt.lut_c
+        par[G_NL], par[G_O_LUT] = zt.table.shape[0], o_lut
         par[G_AMP] = amplification
         par[G_ST_T], par[G_ST_Z], par[G_ST_Y] = nz * st_z, st_z, st_y
         par[G_KZ_MAX] = nz - 2
         par[G_B_MAX] = self._blob.size - 1 - (st_z + st_y + 3 + 2)
-        par[G_O_LUT], par[G_NL], par[G_O_FRAMES] = o_lut, n_lut, o_frames
-        for g in (G_NX, G_NY, G_NT, G_ST_Z, G_ST_Y, G_KZ_MAX, G_O_LUT, G_NL, G_O_FRAMES):
+        par[G_O_FRAMES] = o_frames
+        for g in (G_NX, G_NY, G_NT, G_ST_Z, G_ST_Y, G_Z_TOP, G_NL, G_O_LUT, G_O_FRAMES):
             if par[g] >= _F32_INT_LIMIT:
                 raise GriddedWindError(
                     f"{where}: grid too large for the sampler (nz, ny, nx) = {(nz, ny, nx)}"
                 )
-        self._blob[:O_ROWS] = _hi_lo(par)
+        self._blob[: 2 * N_G] = _hi_lo(par)
         self._data: tuple[Any, ...] = (self._blob,)
         self._dx, self._dy, self._dt = float(dx), float(dy), float(dt_frame)
         self._x0, self._y0 = float(x0), float(y0)
@@ -804,7 +798,7 @@ class GriddedWind(WindSource):
         """Load the file named by a ``kind = "gridded"`` configuration section."""
         return load_gridded(
             cfg.path,
-            z_max=cfg.z_max,
+            z_max=cfg.z_max_m,
             time_interpolation=cfg.time_interpolation,
             amplification=cfg.amplification,
             random_time_offset=cfg.random_time_offset,
@@ -1148,9 +1142,24 @@ def save_gridded(data: xr.Dataset | Mapping[str, Any], path: str | Path) -> Path
     return p
 
 
-def resident_bytes_estimate(nt: int, nz: int, ny: int, nx: int) -> int:
-    """Bytes the sampler holds for ``nt`` frames of ``nz`` levels on an ``ny`` x ``nx`` grid [B]."""
-    return int(nt * nz * (ny + 1) * (nx + 1) * 3 * 4)
+def resident_bytes_estimate(
+    nt: int,
+    z: int | ArrayLike,
+    ny: int,
+    nx: int,
+    *,
+    z_offset: float = 0.0,
+    below_first_level: BelowFirstLevel = "wall",
+) -> int:
+    """Bytes the sampler holds for ``nt`` frames on an ``ny`` x ``nx`` grid [B].
+
+    ``z`` is the file's levels that are held (:func:`level_range`) [m], or their number for a
+    uniform axis starting at the ground. Computed by the functions that lay out the loader's
+    array, so it equals :attr:`GriddedWind.resident_bytes` of that data.
+    """
+    levels = np.arange(float(z)) if np.ndim(z) == 0 else np.asarray(z, dtype=np.float64)  # type: ignore[arg-type]
+    zc, _ = _held_levels(levels, z_offset, below_first_level, "<estimate>")
+    return 4 * _blob_layout(int(nt), zc - z_offset, int(ny), int(nx))[3]
 
 
 def info(path: str | Path, *, z_max: float | None = None) -> dict[str, Any]:
@@ -1164,7 +1173,6 @@ def info(path: str | Path, *, z_max: float | None = None) -> dict[str, Any]:
         geom = validate_dataset(ds, str(p))
         z = geom["z"]
         lo, hi = level_range(z, z_max)
-        nz = hi - lo + 1 + (1 if z[lo] > 0 else 0)
         nt, ny, nx = ds.sizes["time"], ds.sizes["y"], ds.sizes["x"]
         dz = np.diff(z)
         return {
@@ -1180,6 +1188,6 @@ def info(path: str | Path, *, z_max: float | None = None) -> dict[str, Any]:
             "attrs": {
                 k: (v.item() if isinstance(v, np.generic) else v) for k, v in ds.attrs.items()
             },
-            "resident_bytes": resident_bytes_estimate(nt, nz, ny, nx),
-            "full_bytes": resident_bytes_estimate(nt, z.size + (1 if z[0] > 0 else 0), ny, nx),
+            "resident_bytes": resident_bytes_estimate(nt, z[lo : hi + 1], ny, nx),
+            "full_bytes": resident_bytes_estimate(nt, z, ny, nx),
         }

@@ -321,7 +321,9 @@ def _draw_spectra(ax_x: Any, ax_y: Any, stats: xr.Dataset, component: str) -> No
         k = stats[kname].values
         for i, zs in enumerate(stats["z_spectra"].values):
             e = stats[var].sel(component=component).values[i]
-            ax.loglog(k, np.where(e > 0, e, np.nan), label=f"z = {zs:.1f} m")
+            # round-off-level bins (a band-limited field has no Nyquist mode) are not drawn
+            floor = 1e-9 * float(np.max(e)) if np.any(e > 0) else 0.0
+            ax.loglog(k, np.where(e > floor, e, np.nan), label=f"z = {zs:.1f} m")
         e_all = stats[var].sel(component=component).values
         if np.any(e_all > 0) and k.size > 2:
             k_ref = k[k.size // 4]

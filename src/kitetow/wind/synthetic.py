@@ -308,7 +308,7 @@ class SyntheticWind(GriddedWind):
         """Build from a ``kind = "synthetic"`` configuration section."""
         return cls.from_params(
             cfg.params,
-            z_max=cfg.z_max,
+            z_max=cfg.z_max_m,
             time_interpolation=cfg.time_interpolation,
             amplification=cfg.amplification,
             random_time_offset=cfg.random_time_offset,
