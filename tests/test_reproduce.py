@@ -18,6 +18,7 @@ from kitetow.analysis.reproduce import (
     reproduce_command,
     scale_config,
 )
+from kitetow.config import Config
 
 ENV = {**os.environ, "COLUMNS": "200", "MPLBACKEND": "Agg"}
 FIGURES = ("learning_curve", "flight", "timeseries", "visit_map", "distilled_rule", "distances",
@@ -41,7 +42,12 @@ def test_scales_and_configuration() -> None:
     # the scales differ from the paper's defaults only where they say so
     quick, smoke = SCALES["quick"], SCALES["smoke"]
     assert (quick.budget, quick.n_envs, quick.eval_episodes, quick.wind) == (
-        6_000_000, 2, 50, "constant")  # fmt: skip
+        6_000_000, 2, 50, "lognoise")  # fmt: skip
+    assert (quick.finalists, quick.finalist_episodes) == (3, 50)
+    # the learning rate's visit scale follows the budget at quick scale, the paper's at paper
+    assert cfg.sarsa.lr_n0 == pytest.approx(1e4 * 6e6 / 6e8)
+    assert scale_config(paper, {"kind": "constant"}).sarsa.lr_n0 == Config().sarsa.lr_n0 == 1e4
+    assert paper.finalists == 0
     assert quick.train_duration == paper.train_duration == 350.0
     assert (smoke.budget, smoke.eval_episodes, smoke.eval_duration) == (20_000, 4, 60.0)
     assert smoke.select_snapshots
@@ -98,6 +104,11 @@ def test_reproduce_smoke_end_to_end(tmp_path: Path) -> None:
     assert len(sel["candidates"]) > 1  # snapshots from 50% of the budget on, and the final
     assert sel["candidates"][-1]["snapshot"] == "final"
     assert res["selection"]["selected"] == sel["selected"]
+    # the second round flies the 3 best of the first again, on episodes of another seed
+    finalists = [c for c in sel["candidates"] if "final_round" in c]
+    assert len(finalists) == min(3, len(sel["candidates"])) == sel["finalists"]
+    assert sel["selected"] in {c["snapshot"] for c in finalists}
+    assert sel["final_round_seed"] != sel["validation_seed"]
     assert "target psi" in (out / "run" / "distilled.toml").read_text()
     assert (out / "run" / "distilled.csv").read_text().startswith("beta_lo_deg")
     gif = out / "figures" / "flight.gif"

@@ -51,6 +51,19 @@ def test_snapshots_selection_and_policies(tmp_path: Path) -> None:
     best = min(sel["candidates"], key=lambda c: (c["crashes"], -c["distance_median_m"]))
     assert sel["selected"] == best["snapshot"]
     assert (run / "q_selected.npz").exists()
+    # a second round: the 2 best of the first, flown on other episodes, decide
+    again = EvalSettings(episodes=3, duration=5.0, seed=8)
+    sel2 = select_snapshot(run, val, finalists=2, final_settings=again)
+    rows = sel2["candidates"]
+    assert [r["crashes"] for r in rows] == [r["crashes"] for r in sel["candidates"]]
+    fin = [r for r in rows if "final_round" in r]
+    assert len(fin) == 2
+    assert sel2["final_round_episodes"] == 3
+    first = sorted(rows, key=lambda c: (c["crashes"], -c["distance_median_m"]))[:2]
+    assert {r["snapshot"] for r in fin} == {r["snapshot"] for r in first}
+    win = min(fin, key=lambda c: (c["crashes"] + c["final_round"]["crashes"],
+                                  -c["final_round"]["distance_median_m"]))  # fmt: skip
+    assert sel2["selected"] == win["snapshot"]
 
     settings = EvalSettings(episodes=2, duration=5.0, seed=1, switch_time=2.0)
     out = evaluate_run(run, ("learned", "distilled", "mixed", "random", "fixed"), settings)

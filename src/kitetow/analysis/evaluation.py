@@ -230,13 +230,23 @@ def select_snapshot(
     run_dir: str | Path,
     settings: EvalSettings,
     *,
+    finalists: int = 0,
+    final_settings: EvalSettings | None = None,
     wind: Any = None,
     progress_factory: Callable[[str], Callable[[int, int], None]] | None = None,
     log: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Roll out every snapshot and the final table greedily on validation episodes
     (``settings``, whose seed must differ from the test episodes'), keep the best as
-    ``q_selected.npz`` and write ``selection.json``; returns the selection record."""
+    ``q_selected.npz`` and write ``selection.json``; returns the selection record.
+
+    Best = fewest crashes, then largest median distance. With ``finalists`` > 0 and
+    ``final_settings``, the ``finalists`` best of the first round are flown again on the
+    episodes of ``final_settings`` (another seed, also not the test episodes) and the best
+    by crashes over both rounds, then median distance in the second, is kept: choosing among
+    many candidates on few episodes favours the lucky ones, and the second, independent round
+    measures the chosen few without that bias.
+    """
     run_dir = Path(run_dir)
     say = log if log is not None else (lambda _m: None)
     config = load_run_config(run_dir)
@@ -250,23 +260,40 @@ def select_snapshot(
         with np.load(p, allow_pickle=False) as z:
             candidates.append((p.stem, np.asarray(z["q"], dtype=np.float64)))
     candidates.append(("final", q_final))
-    rows = []
-    for name, q in candidates:
-        prog = progress_factory(f"validate {name}") if progress_factory is not None else None
+
+    def fly(name: str, q: NDArray[np.float64], st: EvalSettings, label: str) -> dict[str, Any]:
+        prog = progress_factory(f"{label} {name}") if progress_factory is not None else None
         ds = evaluate(
-            config, Policy.learned(q, name=name), n_episodes=settings.episodes,
-            duration=settings.duration, seed=settings.seed, protocol=settings.protocol,
-            wind=wind, every=max(settings.every, 8), progress=prog,
+            config, Policy.learned(q, name=name), n_episodes=st.episodes,
+            duration=st.duration, seed=st.seed, protocol=st.protocol,
+            wind=wind, every=max(st.every, 8), progress=prog,
         )  # fmt: skip
         s = summary(ds)
-        decisions = int(name[2:]) if name.startswith("q_") else int(config.train.budget_decisions)
-        rows.append({
-            "snapshot": name, "decisions": decisions, "crashes": s["crashes"],
-            "distance_median_m": s["distance_median_m"], "distance_mean_m": s["distance_mean_m"],
-        })  # fmt: skip
-        say(f"validation {name}: {s['crashes']}/{s['episodes']} crashes, median "
+        say(f"{label} {name}: {s['crashes']}/{s['episodes']} crashes, median "
             f"{s['distance_median_m']:.0f} m")  # fmt: skip
-    best = min(range(len(rows)), key=lambda i: (rows[i]["crashes"], -rows[i]["distance_median_m"]))
+        return {"crashes": s["crashes"], "distance_median_m": s["distance_median_m"],
+                "distance_mean_m": s["distance_mean_m"]}  # fmt: skip
+
+    rows = []
+    for name, q in candidates:
+        decisions = int(name[2:]) if name.startswith("q_") else int(config.train.budget_decisions)
+        rows.append(
+            {"snapshot": name, "decisions": decisions, **fly(name, q, settings, "validation")}
+        )
+    order = sorted(
+        range(len(rows)), key=lambda i: (rows[i]["crashes"], -rows[i]["distance_median_m"])
+    )
+    best = order[0]
+    second = finalists > 0 and final_settings is not None
+    if second:
+        assert final_settings is not None
+        for i in order[:finalists]:
+            rows[i]["final_round"] = fly(
+                rows[i]["snapshot"], candidates[i][1], final_settings, "final round"
+            )
+        best = min(order[:finalists], key=lambda i: (
+            rows[i]["crashes"] + rows[i]["final_round"]["crashes"],
+            -rows[i]["final_round"]["distance_median_m"]))  # fmt: skip
     from kitetow.rl.trainer import atomic_savez
 
     atomic_savez(run_dir / SELECTED_Q, {"q": candidates[best][1]})
@@ -276,6 +303,9 @@ def select_snapshot(
         "validation_episodes": settings.episodes,
         "validation_duration_s": settings.duration,
         "validation_seed": settings.seed,
+        "finalists": finalists if second else 0,
+        "final_round_episodes": final_settings.episodes if second and final_settings else 0,
+        "final_round_seed": final_settings.seed if second and final_settings else None,
         "candidates": rows,
     }
     (run_dir / SELECTION_JSON).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")

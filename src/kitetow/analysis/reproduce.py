@@ -15,15 +15,18 @@ checkpoint and finished evaluations are reused (each step checks that its inputs
 
 Scales (all with the paper's physics, observations, reward and SARSA schedules):
 
-* ``quick`` (the README's main command; about 8 min of CPU, 4-5 min on 2 idle cores, after
-  installation): 6e6 decisions in batch mode (2 environments sharing one Q table, one per core), 350 s episodes
-  with random initial alpha and psi (the paper text: "random control angles are chosen"; the
-  paper run itself started at alpha = 20 deg, psi = 0), 12 m/s constant wind by default; the
-  learned policy is the best greedy snapshot on 12 validation episodes (see
-  :mod:`kitetow.analysis.evaluation`); 50 test episodes of 600 s for each policy. Measured at
-  2e6 decisions: a run started from alpha = 20 deg, psi = 0 crashed in 92% of the random-start
-  test episodes, a random-start run in none; at 3e6 the greedy policy of successive snapshots
-  swung between 0 and 20 crashes in 20 episodes, at 5e6 it settled (0-1 in 20).
+* ``quick`` (the README's main command; about 5 min on 2 idle cores after installation):
+  6e6 decisions in batch mode (2 environments sharing one Q table, one per core), 350 s
+  episodes with random initial alpha and psi (the paper text: "random control angles are
+  chosen"; the paper run itself started at alpha = 20 deg, psi = 0), in the log-profile wind
+  with white noise (``lognoise``: u = 2.4 ln(z / 0.1) m/s, 11.1 / 13.3 / 14.9 m/s at 10 / 25 /
+  50 m, the mean profile of the default Couette flow, which needs no generation). A sheared wind
+  rewards height, so the kite learns the paper's behaviour (high attack angle, climb, bank
+  following the relative-wind angle) and the paper's distilled rule can be fitted to it; in a
+  constant wind the policy flies low at the best lift-to-drag angle and the rule fails
+  (docs/results.md). The learned policy is the best greedy snapshot (every 5% of the budget from
+  50% on, and the final table) on 20 validation episodes, the best 3 flown again on 50 more
+  (see :mod:`kitetow.analysis.evaluation`); 50 test episodes of 600 s for each policy.
 * ``paper``: the paper's budget and settings (6e8 decisions, one environment, alpha0 = 20 deg,
   psi0 = 0, 350 s episodes; 166 x 600 s test episodes with the flow from its start), Couette wind
   by default. 6-17 h of computing (the Couette flow: about 25 min more).
@@ -54,6 +57,9 @@ ANIMATION_S = 20.0
 
 WindChoice = Literal["constant", "lognoise", "synthetic", "couette"]
 WIND_CHOICES: tuple[str, ...] = ("constant", "lognoise", "synthetic", "couette")
+#: The paper's training budget [decisions] and learning-rate visit scale n0 [-] (spec 3.5).
+PAPER_BUDGET = 600_000_000
+PAPER_LR_N0 = 1e4
 POLICY_ORDER: tuple[str, ...] = ("learned", "distilled", "mixed", "fixed", "random")
 
 
@@ -73,6 +79,11 @@ class Scale:
         Training episode length [s].
     random_init
         Random initial alpha and psi in training (else alpha0 = 20 deg, psi0 = 0).
+    lr_n0_scaled
+        Scale the visit scale n0 of the learning rate eta(n) = eta0 / (1 + (n / n0)^p) with the
+        budget, n0 = 1e4 N / 6e8 (the paper's n0 and N), as the epsilon schedule's eps_c and t_b
+        are: the visits of a pair grow in proportion to the budget, so eta then follows the
+        paper's path over the fraction of training done. Else n0 = 1e4 whatever the budget.
     eval_episodes
         Test episodes per policy [-].
     eval_duration
@@ -91,15 +102,24 @@ class Scale:
         Save the Q table at 50, 55, ..., 95% of the budget and use as the learned policy the
         snapshot (or final table) with the fewest crashes on validation episodes
         (:func:`kitetow.analysis.evaluation.select_snapshot`).
+    snapshot_every
+        Interval between snapshots, as a fraction of the budget [-].
     validation_episodes
         Validation episodes per snapshot [-].
+    finalists
+        The snapshots with the fewest validation crashes that are flown again on
+        ``finalist_episodes`` further episodes (another seed) before one is chosen; 0 = choose
+        on the first validation alone [-].
+    finalist_episodes
+        Episodes of the second validation round [-].
     """
 
     name: str
-    budget: int = 600_000_000
+    budget: int = PAPER_BUDGET
     n_envs: int = 1
     train_duration: float = 350.0
     random_init: bool = False
+    lr_n0_scaled: bool = False
     eval_episodes: int = 166
     eval_duration: float = 600.0
     protocol: Literal["random", "paper"] = "paper"
@@ -109,7 +129,10 @@ class Scale:
     every: int = 2
     checkpoint_every_episodes: int = 10_000
     select_snapshots: bool = False
+    snapshot_every: float = 0.05
     validation_episodes: int = 20
+    finalists: int = 0
+    finalist_episodes: int = 0
 
 
 # The defaults of Scale are the paper's settings; quick changes the budgets, the wind and the
@@ -119,14 +142,17 @@ _QUICK = Scale(
     budget=6_000_000,
     n_envs=2,
     random_init=True,
+    lr_n0_scaled=True,
     eval_episodes=50,
     protocol="random",
-    wind="constant",
+    wind="lognoise",
     couette_preset="quick",
     synthetic_preset="small",
     checkpoint_every_episodes=2000,
     select_snapshots=True,
-    validation_episodes=12,
+    validation_episodes=20,
+    finalists=3,
+    finalist_episodes=50,
 )
 SCALES: dict[str, Scale] = {
     "smoke": replace(
@@ -138,6 +164,7 @@ SCALES: dict[str, Scale] = {
         eval_duration=60.0,
         checkpoint_every_episodes=500,
         validation_episodes=2,
+        finalist_episodes=2,
     ),
     "quick": _QUICK,
     "paper": Scale(name="paper"),
@@ -199,11 +226,15 @@ def scale_config(scale: Scale, wind: dict[str, Any], seed: int = 0) -> Config:
         data["initial"]["alpha0_deg"] = "random"
         data["initial"]["psi0_deg"] = "random"
     data["train"]["budget_decisions"] = scale.budget
+    if scale.lr_n0_scaled:
+        data["sarsa"]["lr_n0"] = PAPER_LR_N0 * scale.budget / PAPER_BUDGET
     data["train"]["n_envs"] = scale.n_envs
     data["train"]["checkpoint_every_episodes"] = scale.checkpoint_every_episodes
     data["train"]["chunk_episodes"] = 500
     # chunks end between snapshots (snapshot selection saves the Q table between chunks)
-    data["train"]["chunk_decisions"] = min(50_000, max(scale.budget // 40, 1000))
+    data["train"]["chunk_decisions"] = min(
+        50_000, max(int(scale.budget * scale.snapshot_every) // 2, 1000)
+    )
     data["evaluate"]["episodes"] = scale.eval_episodes
     data["evaluate"]["duration"] = scale.eval_duration
     return parse_config(data, source=f"reproduce scale {scale.name!r}")
@@ -329,7 +360,11 @@ def reproduce(
                 from kitetow.analysis.evaluation import SNAPSHOT_DIR, SnapshotTrainer
 
                 trainer = SnapshotTrainer(
-                    cfg, source, run_dir / SNAPSHOT_DIR, sc.budget // 2, max(sc.budget // 20, 1)
+                    cfg,
+                    source,
+                    run_dir / SNAPSHOT_DIR,
+                    sc.budget // 2,
+                    max(round(sc.budget * sc.snapshot_every), 1),
                 )
             res = train_run(
                 run_dir, resume=resume, progress=progress, trainer=trainer, wind=source,
@@ -345,8 +380,12 @@ def reproduce(
             select_snapshot,
         )
 
+        # seeds: test episodes seed + 1, validation seed + 2, second round seed + 3
         val = EvalSettings.from_config(
             cfg, sc.validation_episodes, sc.eval_duration, cfg.seed + 2, sc.protocol, 8
+        )
+        final_val = EvalSettings.from_config(
+            cfg, sc.finalist_episodes, sc.eval_duration, cfg.seed + 3, sc.protocol, 8
         )
         sel_json = run_dir / SELECTION_JSON
         if (run_dir / SELECTED_Q).exists() and sel_json.exists():
@@ -356,7 +395,13 @@ def reproduce(
                 f"select: greedy snapshots on {val.episodes} validation episodes"
             ), rep.bars() as factory:  # fmt: skip
                 selection = select_snapshot(
-                    run_dir, val, wind=source, progress_factory=factory, log=rep.say
+                    run_dir,
+                    val,
+                    finalists=sc.finalists if sc.finalist_episodes else 0,
+                    final_settings=final_val,
+                    wind=source,
+                    progress_factory=factory,
+                    log=rep.say,
                 )
     else:
         selection = None
@@ -466,6 +511,9 @@ def _numbers(
         "budget": cfg.train.budget_decisions,
         "n_envs": cfg.train.n_envs,
         "episode_duration_s": cfg.episode.duration,
+        "lr_n0": cfg.sarsa.lr_n0,
+        "eps_c": cfg.sarsa.eps_c(cfg.train.budget_decisions),
+        "eps_burn": cfg.sarsa.eps_burn(cfg.train.budget_decisions),
         "window": window,
         "final_mean_distance_m": float(np.mean(d[tail])) if d.size else math.nan,
         "final_crash_fraction": float(np.mean(metrics["crashed"][tail])) if d.size else math.nan,
@@ -683,8 +731,15 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
         R.para(
             f"Scale **{scale}**, wind **{wind}**, seed {results.get('seed')}; made {R.now_utc()}. "
             f"Training: {tr['decisions']:.3g} decisions in {tr['episodes']} episodes of "
-            f"{tr['episode_duration_s']:g} s ({tr['n_envs']} environment(s) sharing one Q table). "
-            f"Evaluation: {st['eval_episodes']} test episodes of {st['eval_duration_s']:g} s per "
+            f"{tr['episode_duration_s']:g} s ({tr['n_envs']} environment(s) sharing one Q table); "
+            + (
+                f"SARSA schedules ε_c = {tr['eps_c']:.3g} and t_b = {tr['eps_burn']:.3g} "
+                "decisions (the paper's ratios to the budget, N/150 and N/3), learning-rate visit "
+                f"scale n0 = {tr['lr_n0']:.3g} (paper: 1e4 for 6e8 decisions). "
+                if "lr_n0" in tr
+                else ". "
+            )
+            + f"Evaluation: {st['eval_episodes']} test episodes of {st['eval_duration_s']:g} s per "
             f"policy, the same initial conditions for every policy (random vehicle start, random "
             f"α0 and ψ0, protocol '{st['protocol']}'), seed {st['eval_seed']}."
         ),
@@ -743,26 +798,50 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
                    "episode (dots) and its moving average (Fig. 2a).")]  # fmt: skip
     sel = results.get("selection")
     if sel:
+        every = results.get("scale_settings", {}).get("snapshot_every", 0.05)
+        budget = results.get("training", {}).get("budget")
+        longer = f"{PAPER_BUDGET / budget:.0f} times longer" if budget else "longer"
+        n_fin = int(sel.get("finalists", 0))
+        second = (
+            f" The {n_fin} with the fewest crashes were flown again on "
+            f"{sel['final_round_episodes']} further episodes (seed {sel['final_round_seed']}) "
+            "and the one with the fewest crashes over both rounds, then the largest median "
+            "distance in the second, was kept."
+            if n_fin
+            else " The one with the fewest crashes, then the largest median distance, was kept."
+        )
         blocks += [
             R.para(
                 "**Learned policy = a selected snapshot.** At this budget the greedy policy of "
                 "the Q table swings between flying and crashing from one checkpoint to the next, "
-                "so the Q table was saved every 5% of the budget from 50% on and each "
-                f"snapshot (and the final table) flown greedily on {sel['validation_episodes']} "
-                f"validation episodes of {sel['validation_duration_s']:g} s (seed "
-                f"{sel['validation_seed']}, not the test episodes). The learned policy is "
-                f"`{sel['selected']}` ({sel['selected_decisions']:.3g} decisions): fewest "
-                "crashes, then largest median distance. The paper used the final table of a "
-                "run 200 times longer, whose learning curve had converged."
+                f"so the Q table was saved every {100 * every:g}% of the budget from 50% on and "
+                f"each snapshot (and the final table) flown greedily on "
+                f"{sel['validation_episodes']} validation episodes of "
+                f"{sel['validation_duration_s']:g} s (seed {sel['validation_seed']}, not the "
+                f"test episodes).{second} The learned policy is `{sel['selected']}` "
+                f"({sel['selected_decisions']:.3g} decisions). The paper used the final table of "
+                f"a run of {PAPER_BUDGET:.0e} decisions, {longer}, whose learning curve had "
+                "converged."
             ),
             R.table(
-                ("snapshot", "decisions", "validation crashes", "median distance [m]"),
+                (
+                    "snapshot",
+                    "decisions",
+                    "validation crashes",
+                    "median distance [m]",
+                    "second round crashes",
+                    "second round median [m]",
+                ),
                 [
                     (
                         c["snapshot"],
                         f"{c['decisions']:.3g}",
                         str(c["crashes"]),
                         f"{c['distance_median_m']:.0f}",
+                        str(c["final_round"]["crashes"]) if "final_round" in c else "",
+                        f"{c['final_round']['distance_median_m']:.0f}"
+                        if "final_round" in c
+                        else "",
                     )
                     for c in sel["candidates"]
                 ],

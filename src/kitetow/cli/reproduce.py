@@ -16,15 +16,15 @@ def reproduce_cmd(
     scale: Annotated[
         str,
         typer.Option(
-            help="quick: about 7 min on 2 idle cores (constant wind, 6e6 decisions); paper: the "
+            help="quick: about 5 min on 2 idle cores (log-profile wind, 6e6 decisions); paper: the "
             "paper's budget (6e8 decisions, 6-17 h); smoke: a tiny test of every step"
         ),
     ] = "quick",
     wind: Annotated[
         str | None,
         typer.Option(
-            help="constant (12 m/s) | lognoise | synthetic (extra 'synthetic') | couette (extra "
-            "'cfd'); default: constant for quick, couette for paper"
+            help="lognoise (log profile + noise) | constant (12 m/s) | synthetic (extra "
+            "'synthetic') | couette (extra 'cfd'); default: lognoise for quick, couette for paper"
         ),
     ] = None,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/reproduce"),
