@@ -8,6 +8,7 @@ import xarray as xr
 
 from kitetow.analysis.policy import (
     Records,
+    bank_side,
     conditional_psi,
     correlations,
     fraction_at_max_alpha,
@@ -74,6 +75,23 @@ def test_correlation_of_a_rule_following_sequence() -> None:
     np.testing.assert_allclose(cond["mean_deg"][2:7], (PSI / DEG)[12 - np.arange(2, 7)])
 
 
+def test_mirror_image_flips_the_side_and_the_correlation() -> None:
+    # the rule above banks to psi > 0; its mirror image (y -> -y: psi -> -psi, beta unchanged)
+    # banks to psi < 0 with the opposite correlation, and the mirrored correlation is the same
+    rng = np.random.default_rng(2)
+    ib = rng.integers(2, 7, size=(2, 600))
+    ip = np.full_like(ib, 5)
+    ip[:, 1:] = np.clip(12 - ib[:, :-1], 0, 10)
+    rec = _records(np.full_like(ib, 7), ip, ib)
+    mirror = _records(np.full_like(ib, 7), 10 - ip, ib)
+    assert bank_side(rec, t_min=0.0) == 1
+    assert bank_side(mirror, t_min=0.0) == -1
+    c, cm = correlations(rec, t_min=0.0), correlations(mirror, t_min=0.0)
+    for lag in c:
+        assert cm[lag] == pytest.approx(-c[lag])
+    assert bank_side(_records(ip * 0, np.full_like(ip, 5), ib), t_min=0.0) == 0  # psi = 0
+
+
 def test_occupancy_counts_and_transient() -> None:
     ia = np.array([[7, 7, 6, 5, -1, -1]])
     ip = np.array([[5, 5, 6, 6, -1, -1]])
@@ -103,6 +121,10 @@ def test_greedy_moves_read_the_table() -> None:
 def test_policy_analysis_of_an_evaluation(tiny_eval: xr.Dataset) -> None:
     pa = policy_analysis(tiny_eval, t_min=2.0)
     assert set(pa["correlation"]) == {0, 1, 2, 3, 4, 8}
+    assert pa["bank_side"] in (-1, 0, 1)
+    for lag, r in pa["correlation"].items():
+        sign = -1 if pa["bank_side"] < 0 else 1
+        assert pa["correlation_mirrored"][lag] == pytest.approx(sign * r, nan_ok=True)
     occ = pa["occupancy"]
     assert sum(occ["alpha"]) == pytest.approx(1.0)
     # the fixed-control policy sits at alpha = 20 deg after its first steps

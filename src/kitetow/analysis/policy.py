@@ -230,15 +230,34 @@ def greedy_moves(q: ArrayLike, n_alpha: int, n_psi: int, n_beta: int, i_alpha: i
     return {"A_psi": a % 3 - 1, "A_alpha": a // 3 - 1}
 
 
+def bank_side(rec: Records, t_min: float = 100.0) -> int:
+    """The side the kite banks to: the sign of the mean psi at t >= ``t_min`` [s] (+1, -1, or 0).
+
+    The system is symmetric under the mirror y -> -y, which flips psi and leaves beta (the
+    vertical angle of the apparent wind) unchanged: a policy that flies banked to psi < 0 is the
+    mirror image of one that banks to psi > 0 (the paper's run: psi from +3 to +12 deg), and its
+    r(beta, psi) has the opposite sign. ``side * r`` compares with the paper's value.
+    """
+    m = rec.after(t_min)
+    if not m.any():
+        return 0
+    return int(np.sign(np.mean(rec.psi_values()[m])))
+
+
 def policy_analysis(ds: xr.Dataset, t_min: float = 100.0) -> dict[str, Any]:
     """The numbers of the report for one evaluation: correlations at lags 0..8 (bin centres and
-    continuous beta), occupancy (all decisions and t >= ``t_min``), time at max alpha."""
+    continuous beta), the bank side and the correlations mirrored to psi > 0
+    (:func:`bank_side`), occupancy (all decisions and t >= ``t_min``), time at max alpha."""
     rec = Records.from_dataset(ds)
     occ = occupancy(rec, 0.0)
     occ_p = occupancy(rec, t_min)
+    corr = correlations(rec, t_min=t_min)
+    side = bank_side(rec, t_min)
     return {
         "t_min_s": t_min,
-        "correlation": correlations(rec, t_min=t_min),
+        "correlation": corr,
+        "bank_side": side,
+        "correlation_mirrored": {k: (-v if side < 0 else v) for k, v in corr.items()},
         "correlation_continuous": correlations(rec, t_min=t_min, beta_kind="continuous"),
         "correlation_all_times": correlations(rec, t_min=0.0),
         "fraction_max_alpha": fraction_at_max_alpha(rec, 0.0),

@@ -239,6 +239,12 @@ def comparison_table(results: Mapping[str, Any]) -> Block:
     rows.append((
         "Pearson r(β_{t-1}, ψ_t) (t ≥ 100 s)", _f(corr.get("1", corr.get(1)), "{:+.2f}"), "-0.82",
     ))  # fmt: skip
+    if an.get("bank_side", 1) < 0:
+        mir = an.get("correlation_mirrored", {})
+        rows.append((
+            "the same, mirrored to ψ > 0 (this policy banks to ψ < 0)",
+            _f(mir.get("1", mir.get(1)), "{:+.2f}"), "-0.82 (banks to ψ > 0)",
+        ))  # fmt: skip
     rows.append((
         "same-time r(β_t, ψ_t)", _f(corr.get("0", corr.get(0)), "{:+.2f}"), "-0.417 (notebook)",
     ))  # fmt: skip

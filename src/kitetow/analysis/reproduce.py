@@ -873,16 +873,25 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
                                "tails, the view moving with the vehicle."))  # fmt: skip
     an = results["analysis"]
     corr = an.get("correlation", {})
+    side = an.get("bank_side", 1)
+    rows = [("r", *(R._f(v, "{:+.2f}") for v in corr.values()))]
+    if side < 0:
+        rows.append(("r mirrored (ψ > 0)", *(R._f(-v, "{:+.2f}") for v in corr.values())))
     blocks += [
         R.h2("Policy analysis"),
         R.para(
             "Pearson correlation of β_{t-lag} with ψ_t under the learned policy (bin centres, "
             f"decisions at t ≥ {st['transient_s']:g} s; the paper's −0.82 is at lag 1, the "
-            "notebook's −0.42 at lag 0):"
+            "notebook's −0.42 at lag 0)."
+            + (
+                " This policy banks to ψ < 0, the mirror image (y → −y: ψ → −ψ, β unchanged) "
+                "of the paper's, which banks to ψ > 0; its correlation has the opposite sign, "
+                "and the mirrored row compares with the paper."
+                if side < 0
+                else ""
+            )
         ),
-        R.table(
-            ("lag [decisions]", *corr.keys()), [("r", *(R._f(v, "{:+.2f}") for v in corr.values()))]
-        ),
+        R.table(("lag [decisions]", *corr.keys()), rows),
         R.figure(
             rel("visit_map"),
             "Visits in the (β_{t-1}, ψ_t) plane with the conditional "
