@@ -103,6 +103,14 @@ def test_instructions_read_like_the_paper() -> None:
     assert "  beta below -30 deg: target psi = +12 deg" in lines
     assert "  beta from -30 to -10 deg: target psi = +9 deg" in lines
     assert "  beta above +10 deg: target psi = +3 deg" in lines
+    # the trend sentence follows the sign of the fitted slope (psi* = psi_c - k beta)
+    from dataclasses import replace
+
+    base = linear_distilled(Config())
+    falls = replace(base, fit={"k": 0.15, "psi_c_deg": 6.0}).instructions()[-1]
+    rises = replace(base, fit={"k": -0.02, "psi_c_deg": -12.6}).instructions()[-1]
+    assert falls.startswith("(The target falls with beta: about 0.15 deg")
+    assert rises.startswith("(The target rises with beta: about 0.02 deg")
 
 
 def test_errors_name_file_and_key(tmp_path: Path) -> None:

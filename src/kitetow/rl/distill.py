@@ -187,9 +187,11 @@ class DistilledPolicy:
             lines.append(f"  {where}: target psi = {v:+g} deg")
         k = self.fit.get("k")
         if k is not None and math.isfinite(float(k)):
+            # the fit is psi* = psi_c - k beta: k > 0 lowers the target as beta grows
+            trend = "falls" if float(k) >= 0 else "rises"
             lines.append(
-                f"(The target falls with beta: about {float(k):.2f} deg of bank per deg of beta, "
-                f"psi* = {self.fit.get('psi_c_deg', 0.0):+.1f} deg at beta = 0.)"
+                f"(The target {trend} with beta: about {abs(float(k)):.2f} deg of bank per deg "
+                f"of beta, psi* = {self.fit.get('psi_c_deg', 0.0):+.1f} deg at beta = 0.)"
             )
         return lines
 
