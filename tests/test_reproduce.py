@@ -56,6 +56,18 @@ def test_scales_and_configuration() -> None:
     assert list(SCALES) == ["smoke", "quick", "paper"]
 
 
+def test_report_verdict_and_wind_caveat() -> None:
+    from kitetow.analysis.reproduce import _verdict, _wind_caveat
+
+    ok = {"distance_mean_m": 6700.0, "crashes": 0, "episodes": 50}
+    assert _verdict(ok, 240.0).startswith("**The kite learned to fly**")
+    assert "1 of 50 test episodes crashed" in _verdict({**ok, "crashes": 1}, 240.0)
+    assert "did not learn" in _verdict({**ok, "distance_mean_m": 400.0}, 240.0)
+    assert _wind_caveat("couette") == ""
+    assert "nothing rewards height" in _wind_caveat("constant")
+    assert "sheared" in _wind_caveat("lognoise")
+
+
 def test_reproduce_names_its_own_command_to_resume(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

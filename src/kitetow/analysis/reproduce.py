@@ -426,6 +426,36 @@ def reproduce_command(out: str | Path, scale: str, wind: str | None, seed: int) 
     return cmd
 
 
+def _verdict(learned: dict[str, Any], base: float) -> str:
+    """The report's verdict on the learned policy: it learned to fly when its mean distance is
+    more than twice the best baseline's ``base`` [m], and flew every time with no crash."""
+    if learned["distance_mean_m"] <= 2.0 * max(base, 1.0):
+        return "**The kite did not learn to fly**: "
+    if learned["crashes"] == 0:
+        return "**The kite learned to fly**: "
+    return (
+        f"**The kite learned to fly, but not every time** ({learned['crashes']} of "
+        f"{learned['episodes']} test episodes crashed): "
+    )
+
+
+def _wind_caveat(wind: str) -> str:
+    """What the report says about comparing a run in ``wind`` with the paper's Couette flow."""
+    if wind == "couette":
+        return ""
+    if wind == "constant":
+        return (
+            "This run's wind is constant: nothing rewards height, so the kite's height, attack "
+            "angle and the occupancy are not expected to match, and the distances scale with "
+            "the wind speed at kite height. "
+        )
+    return (
+        f"This run's wind is '{wind}': sheared like the Couette flow near the ground but "
+        "without its turbulent structures, so the height, attack angle and occupancy may "
+        "differ, and the distances scale with the wind speed at kite height. "
+    )
+
+
 def write_outputs(results: dict[str, Any], out: Path, rep: Any = None) -> tuple[Path, Path]:
     """Write ``results.json``, ``report.md`` and ``report.html`` into ``out``."""
     from kitetow.analysis.report import write_report
@@ -723,7 +753,7 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
     learned = ev["learned"]
     base = max(ev.get("fixed", {}).get("distance_mean_m", 0.0),
                ev.get("random", {}).get("distance_mean_m", 0.0))  # fmt: skip
-    flew = learned["crashes"] == 0 and learned["distance_mean_m"] > 2.0 * max(base, 1.0)
+    verdict = _verdict(learned, base)
     scale = results.get("scale", "-")
     wind = results.get("wind", "-")
     blocks: list[Any] = [
@@ -744,8 +774,7 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
             f"α0 and ψ0, protocol '{st['protocol']}'), seed {st['eval_seed']}."
         ),
         R.para(
-            ("**The kite learned to fly**: " if flew else "**The kite did not learn to fly**: ")
-            + f"the learned policy covers a mean {learned['distance_mean_m']:.0f} m in "
+            verdict + f"the learned policy covers a mean {learned['distance_mean_m']:.0f} m in "
             f"{st['eval_duration_s']:g} s with {learned['crashes']} crashes in "
             f"{learned['episodes']} test episodes, against {base:.0f} m for the best baseline "
             "(random actions, or fixed controls α max and ψ = 0)."
@@ -753,13 +782,7 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
         R.h2("This run next to the paper"),
         R.para(
             "The paper's numbers come from the turbulent Couette flow and 6e8 decisions. "
-            + (
-                f"This run's wind is '{wind}': without the Couette shear nothing rewards "
-                "height, so the kite's height, attack angle and the occupancy are not expected "
-                "to match, and the distances scale with the wind speed at kite height. "
-                if wind != "couette"
-                else ""
-            )
+            + _wind_caveat(wind)
             + "See docs/results.md for a discussion of the differences."
         ),
         R.comparison_table(results),
