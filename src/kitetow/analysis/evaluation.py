@@ -284,12 +284,11 @@ def select_snapshot(
         range(len(rows)), key=lambda i: (rows[i]["crashes"], -rows[i]["distance_median_m"])
     )
     best = order[0]
-    second = finalists > 0 and final_settings is not None
-    if second:
-        assert final_settings is not None
+    second = final_settings if finalists > 0 else None
+    if second is not None:
         for i in order[:finalists]:
             rows[i]["final_round"] = fly(
-                rows[i]["snapshot"], candidates[i][1], final_settings, "final round"
+                rows[i]["snapshot"], candidates[i][1], second, "final round"
             )
         best = min(order[:finalists], key=lambda i: (
             rows[i]["crashes"] + rows[i]["final_round"]["crashes"],
@@ -303,9 +302,9 @@ def select_snapshot(
         "validation_episodes": settings.episodes,
         "validation_duration_s": settings.duration,
         "validation_seed": settings.seed,
-        "finalists": finalists if second else 0,
-        "final_round_episodes": final_settings.episodes if second and final_settings else 0,
-        "final_round_seed": final_settings.seed if second and final_settings else None,
+        "finalists": finalists if second is not None else 0,
+        "final_round_episodes": second.episodes if second is not None else 0,
+        "final_round_seed": second.seed if second is not None else None,
         "candidates": rows,
     }
     (run_dir / SELECTION_JSON).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")

@@ -236,7 +236,8 @@ def bank_side(rec: Records, t_min: float = 100.0) -> int:
     The system is symmetric under the mirror y -> -y, which flips psi and leaves beta (the
     vertical angle of the apparent wind) unchanged: a policy that flies banked to psi < 0 is the
     mirror image of one that banks to psi > 0 (the paper's run: psi from +3 to +12 deg), and its
-    r(beta, psi) has the opposite sign. ``side * r`` compares with the paper's value.
+    r(beta, psi) has the opposite sign. :func:`policy_analysis` gives the correlations with that
+    sign undone (``correlation_mirrored``), to compare with the paper's value.
     """
     m = rec.after(t_min)
     if not m.any():

@@ -99,9 +99,9 @@ class Scale:
     checkpoint_every_episodes
         Episodes between training checkpoints [-].
     select_snapshots
-        Save the Q table at 50, 55, ..., 95% of the budget and use as the learned policy the
-        snapshot (or final table) with the fewest crashes on validation episodes
-        (:func:`kitetow.analysis.evaluation.select_snapshot`).
+        Save the Q table every ``snapshot_every`` of the budget from 50% on and use as the
+        learned policy the snapshot (or final table) with the fewest crashes on validation
+        episodes (:func:`kitetow.analysis.evaluation.select_snapshot`).
     snapshot_every
         Interval between snapshots, as a fraction of the budget [-].
     validation_episodes
@@ -899,7 +899,8 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
     side = an.get("bank_side", 1)
     rows = [("r", *(R._f(v, "{:+.2f}") for v in corr.values()))]
     if side < 0:
-        rows.append(("r mirrored (ψ > 0)", *(R._f(-v, "{:+.2f}") for v in corr.values())))
+        mirrored = an.get("correlation_mirrored", {})
+        rows.append(("r mirrored (ψ > 0)", *(R._f(mirrored.get(k), "{:+.2f}") for k in corr)))
     blocks += [
         R.h2("Policy analysis"),
         R.para(
