@@ -42,7 +42,7 @@ def test_scales_and_configuration() -> None:
     # the scales differ from the paper's defaults only where they say so
     quick, smoke = SCALES["quick"], SCALES["smoke"]
     assert (quick.budget, quick.n_envs, quick.eval_episodes, quick.wind) == (
-        6_000_000, 2, 50, "lognoise")  # fmt: skip
+        6_000_000, 2, 50, "linear")  # fmt: skip
     assert (quick.finalists, quick.finalist_episodes) == (3, 50)
     # the learning rate's visit scale follows the budget at quick scale, the paper's at paper
     assert cfg.sarsa.lr_n0 == pytest.approx(1e4 * 6e6 / 6e8)
@@ -54,6 +54,29 @@ def test_scales_and_configuration() -> None:
     assert quick.select_snapshots
     assert not paper.select_snapshots
     assert list(SCALES) == ["smoke", "quick", "paper"]
+
+
+def test_scale_budget_follows_the_kernel_the_wind_runs_in() -> None:
+    quick, paper = SCALES["quick"], SCALES["paper"]
+    # winds the batch kernel vectorises get 5x the decisions and 32 environments at quick
+    for kind in ("linear", "constant"):
+        fast = quick.for_wind(kind)
+        assert (fast.budget, fast.n_envs) == (30_000_000, 32)
+        cfg = scale_config(fast, {"kind": kind})
+        assert cfg.train.budget_decisions == 30_000_000
+        assert cfg.train.n_envs == 32
+        # n0 and the epsilon schedule follow the budget actually trained
+        assert cfg.sarsa.lr_n0 == pytest.approx(1e4 * 3e7 / 6e8)
+    for kind in ("lognoise", "gridded", "synthetic"):
+        assert quick.for_wind(kind) == quick
+    # the paper's scale is one environment and 6e8 decisions in every wind
+    assert paper.for_wind("linear") == paper
+    assert paper.for_wind("linear", n_envs=32).n_envs == 32
+    assert paper.for_wind("linear", n_envs=32).budget == 600_000_000
+    assert quick.for_wind("lognoise", n_envs=8).budget == 6_000_000
+    assert SCALES["smoke"].for_wind("linear").budget == 40_000
+    with pytest.raises(ReproduceError, match="--n-envs 0"):
+        quick.for_wind("linear", n_envs=0)
 
 
 def test_report_verdict_and_wind_caveat() -> None:
@@ -75,6 +98,8 @@ def test_reproduce_names_its_own_command_to_resume(
         "kitetow", "reproduce", "--scale", "quick", "--out", "out/r"]  # fmt: skip
     assert reproduce_command("o", "paper", "couette", 3)[-4:] == ["--wind", "couette", "--seed",
                                                                  "3"]  # fmt: skip
+    assert reproduce_command("o", "paper", "linear", 0, 32)[-4:] == ["--wind", "linear",
+                                                                    "--n-envs", "32"]  # fmt: skip
     import kitetow.runs
     from kitetow.runs import RunResult
 

@@ -15,22 +15,25 @@ checkpoint and finished evaluations are reused (each step checks that its inputs
 
 Scales (all with the paper's physics, observations, reward and SARSA schedules):
 
-* ``quick`` (the README's main command; about 5 min on 2 idle cores after installation):
-  6e6 decisions in batch mode (2 environments sharing one Q table, one per core), 350 s
-  episodes with random initial alpha and psi (the paper text: "random control angles are
-  chosen"; the paper run itself started at alpha = 20 deg, psi = 0), in the log-profile wind
-  with white noise (``lognoise``: u = 2.4 ln(z / 0.1) m/s, 11.1 / 13.3 / 14.9 m/s at 10 / 25 /
-  50 m, the mean profile of the default Couette flow, which needs no generation). A sheared wind
-  rewards height, so the kite learns the paper's behaviour (high attack angle, climb, bank
-  following the relative-wind angle) and the paper's distilled rule can be fitted to it; in a
-  constant wind the policy flies low at the best lift-to-drag angle and the rule fails
-  (docs/results.md). The learned policy is the best greedy snapshot (every 5% of the budget from
-  50% on, and the final table) on 20 validation episodes, the best 3 flown again on 50 more
-  (see :mod:`kitetow.analysis.evaluation`); 50 test episodes of 600 s for each policy.
+* ``quick`` (the README's main command; about 3-5 min on 2 idle cores after installation):
+  about 4 min of training on 2 cores, 350 s episodes with random initial alpha and psi (the
+  paper text: "random control angles are chosen"; the paper run itself started at alpha = 20
+  deg, psi = 0), by default in the spec's linear shear (``linear``: u = 8 + 0.14 z m/s, 9.4 /
+  11.5 / 15 m/s at 10 / 25 / 50 m, close to the mean of the default Couette flow above the
+  near-ground layer; no generation needed). In a wind the batch kernel vectorises (linear,
+  constant) that is 3e7 decisions with 32 environments sharing one Q table (16 per core); in
+  any other wind (lognoise, synthetic, couette) 6e6 decisions with 2 environments. The
+  learning-rate visit scale n0 and the epsilon schedule are scaled to the budget. The learned
+  policy is the best greedy snapshot (every 5% of the budget from 50% on, and the final
+  table) on 20 validation episodes, the best 3 flown again on 50 more (see
+  :mod:`kitetow.analysis.evaluation`); 50 test episodes of 600 s for each policy.
+  docs/results.md compares the winds: in a constant wind nothing rewards height and the
+  paper's distilled rule fails; in the sheared winds it flies in most seeds.
 * ``paper``: the paper's budget and settings (6e8 decisions, one environment, alpha0 = 20 deg,
   psi0 = 0, 350 s episodes; 166 x 600 s test episodes with the flow from its start), Couette wind
-  by default. 6-17 h of computing (the Couette flow: about 25 min more).
-* ``smoke``: a tiny test scale (2e4 decisions, 20 s episodes, 4 x 60 s test episodes) that runs
+  by default. 6-17 h of computing (the Couette flow: about 25 min more); in the linear wind
+  with ``--n-envs 32`` about 1 h.
+* ``smoke``: a tiny test scale (2e4 decisions, 4e4 with 32 environments in the linear wind, 20 s episodes, 4 x 60 s test episodes) that runs
   every step in about a minute; the kite does not learn to fly.
 """
 
@@ -51,12 +54,13 @@ import xarray as xr
 
 from kitetow.config import Config, dump_config, load_config, parse_config
 from kitetow.constants import DEG
+from kitetow.physics.decision import BATCH_WIND_KINDS
 
 #: Length of the animated flight [s] (from the start of the flight figure's window).
 ANIMATION_S = 20.0
 
-WindChoice = Literal["constant", "lognoise", "synthetic", "couette"]
-WIND_CHOICES: tuple[str, ...] = ("constant", "lognoise", "synthetic", "couette")
+WindChoice = Literal["constant", "linear", "lognoise", "synthetic", "couette"]
+WIND_CHOICES: tuple[str, ...] = ("constant", "linear", "lognoise", "synthetic", "couette")
 #: The paper's training budget [decisions] and learning-rate visit scale n0 [-] (spec 3.5).
 PAPER_BUDGET = 600_000_000
 PAPER_LR_N0 = 1e4
@@ -112,6 +116,12 @@ class Scale:
         on the first validation alone [-].
     finalist_episodes
         Episodes of the second validation round [-].
+    vector_budget, vector_n_envs
+        Budget [-] and environments [-] that replace ``budget`` and ``n_envs`` when the wind is
+        one the batch kernel vectorises (:data:`~kitetow.physics.decision.BATCH_WIND_KINDS`:
+        constant, linear), about 6x faster per core than the scalar kernel; ``None`` keeps
+        ``budget`` and ``n_envs`` for every wind. A scale is then a time budget rather than a
+        decision count: quick trains for about 3-5 minutes on 2 idle cores in any wind.
     """
 
     name: str
@@ -133,6 +143,20 @@ class Scale:
     validation_episodes: int = 20
     finalists: int = 0
     finalist_episodes: int = 0
+    vector_budget: int | None = None
+    vector_n_envs: int | None = None
+
+    def for_wind(self, kind: str, n_envs: int | None = None) -> Scale:
+        """This scale for a wind of ``kind`` (the ``[wind] kind`` of the config), with the
+        number of environments replaced by ``n_envs`` if given."""
+        sc = self
+        if kind in BATCH_WIND_KINDS and self.vector_budget is not None:
+            sc = replace(sc, budget=self.vector_budget, n_envs=self.vector_n_envs or self.n_envs)
+        if n_envs is not None:
+            if n_envs < 1:
+                raise ReproduceError(f"--n-envs {n_envs}: expected an integer >= 1")
+            sc = replace(sc, n_envs=int(n_envs))
+        return sc
 
 
 # The defaults of Scale are the paper's settings; quick changes the budgets, the wind and the
@@ -145,7 +169,7 @@ _QUICK = Scale(
     lr_n0_scaled=True,
     eval_episodes=50,
     protocol="random",
-    wind="lognoise",
+    wind="linear",
     couette_preset="quick",
     synthetic_preset="small",
     checkpoint_every_episodes=2000,
@@ -153,6 +177,8 @@ _QUICK = Scale(
     validation_episodes=20,
     finalists=3,
     finalist_episodes=50,
+    vector_budget=30_000_000,
+    vector_n_envs=32,
 )
 SCALES: dict[str, Scale] = {
     "smoke": replace(
@@ -165,6 +191,7 @@ SCALES: dict[str, Scale] = {
         checkpoint_every_episodes=500,
         validation_episodes=2,
         finalist_episodes=2,
+        vector_budget=40_000,
     ),
     "quick": _QUICK,
     "paper": Scale(name="paper"),
@@ -180,6 +207,8 @@ def wind_section(choice: str, scale: Scale, progress: bool = True) -> dict[str, 
     """The ``[wind]`` section for ``choice``; generated winds are made (or found in the cache)."""
     if choice == "constant":
         return {"kind": "constant", "velocity": [12.0, 0.0, 0.0]}
+    if choice == "linear":
+        return {"kind": "linear"}
     if choice == "lognoise":
         return {"kind": "lognoise"}
     if choice == "synthetic":
@@ -300,6 +329,7 @@ def reproduce(
     wind: str | None = None,
     *,
     seed: int = 0,
+    n_envs: int | None = None,
     progress: bool = True,
     log: Callable[[str], None] | None = None,
     animation: bool = True,
@@ -307,6 +337,9 @@ def reproduce(
 ) -> dict[str, Any]:
     """Run the whole pipeline into ``out`` and return the results (also ``results.json``).
 
+    ``n_envs`` replaces the scale's number of environments sharing the Q table (for example
+    32 to run the paper's budget in a wind the batch kernel vectorises, about 6x faster than
+    the paper's single environment on 2 cores).
     ``animation`` writes ``figures/flight.gif``; ``flight_dt`` is the sampling interval [s] of
     the re-flown test episode behind the flight figures and the animation
     (:func:`kitetow.rl.evaluate.flight_episode`; default 0.025 s).
@@ -332,7 +365,9 @@ def reproduce(
     t_start = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     with rep.step(f"wind: {choice}"):
-        cfg = scale_config(sc, wind_section(choice, sc, progress), seed)
+        wind_sec = wind_section(choice, sc, progress)
+        sc = sc.for_wind(wind_sec["kind"], n_envs)
+        cfg = scale_config(sc, wind_sec, seed)
         from kitetow.wind import make_wind
 
         source = make_wind(cfg.wind)
@@ -350,7 +385,7 @@ def reproduce(
         )
         if not done:
             resume = (run_dir / "checkpoint.npz").exists()
-            command = reproduce_command(out, scale, wind, seed)
+            command = reproduce_command(out, scale, wind, seed, n_envs)
             if not resume and not (run_dir / "config.toml").exists():
                 create_run(cfg, run_dir, command=command)
             if progress:
@@ -416,13 +451,17 @@ def reproduce(
     return results
 
 
-def reproduce_command(out: str | Path, scale: str, wind: str | None, seed: int) -> list[str]:
+def reproduce_command(
+    out: str | Path, scale: str, wind: str | None, seed: int, n_envs: int | None = None
+) -> list[str]:
     """The ``kitetow reproduce`` command line that makes (and continues) this reproduction."""
     cmd = ["kitetow", "reproduce", "--scale", scale, "--out", str(out)]
     if wind is not None:
         cmd += ["--wind", wind]
     if seed != 0:
         cmd += ["--seed", str(seed)]
+    if n_envs is not None:
+        cmd += ["--n-envs", str(n_envs)]
     return cmd
 
 

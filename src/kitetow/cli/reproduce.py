@@ -16,19 +16,29 @@ def reproduce_cmd(
     scale: Annotated[
         str,
         typer.Option(
-            help="quick: about 5 min on 2 idle cores (log-profile wind, 6e6 decisions); paper: the "
-            "paper's budget (6e8 decisions, 6-17 h); smoke: a tiny test of every step"
+            help="quick: about 4 min on 2 idle cores (linear shear, 3e7 decisions; 6e6 in the "
+            "winds the batch kernel does not vectorise); paper: the paper's budget (6e8 "
+            "decisions, 6-17 h; about 1 h with --wind linear --n-envs 32); smoke: a tiny test "
+            "of every step"
         ),
     ] = "quick",
     wind: Annotated[
         str | None,
         typer.Option(
-            help="lognoise (log profile + noise) | constant (12 m/s) | synthetic (extra "
-            "'synthetic') | couette (extra 'cfd'); default: lognoise for quick, couette for paper"
+            help="lognoise (log profile + noise) | linear (8 + 0.14 z m/s) | constant (12 m/s) | "
+            "synthetic (extra 'synthetic') | couette (extra 'cfd'); default: linear for "
+            "quick, couette for paper"
         ),
     ] = None,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/reproduce"),
     seed: Annotated[int, typer.Option(help="the one seed of the run")] = 0,
+    n_envs: Annotated[
+        int | None,
+        typer.Option(
+            help="environments sharing one Q table (default: the scale's; 1 = the paper's "
+            "algorithm); constant and linear winds run 16 per core in the vectorised kernel"
+        ),
+    ] = None,
     progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
     animation: Annotated[
         bool, typer.Option(help="write figures/flight.gif, an animation of one test flight")
@@ -51,7 +61,7 @@ def reproduce_cmd(
 
     try:
         res = reproduce(
-            out, scale, wind, seed=seed, progress=progress, log=console.print,
+            out, scale, wind, seed=seed, n_envs=n_envs, progress=progress, log=console.print,
             animation=animation, flight_dt=flight_dt,
         )  # fmt: skip
     except (ReproduceError, ConfigError, RunError, ValueError, ImportError) as err:
