@@ -91,6 +91,23 @@ def test_report_verdict_and_wind_caveat() -> None:
     assert "sheared" in _wind_caveat("lognoise")
 
 
+def test_report_says_how_much_the_snapshots_differed() -> None:
+    from kitetow.analysis.reproduce import _selection_spread
+
+    cands = [{"snapshot": "q_1", "crashes": 3}, {"snapshot": "q_2", "crashes": 0},
+             {"snapshot": "final", "crashes": 1}]  # fmt: skip
+    text = _selection_spread({"candidates": cands, "validation_episodes": 20})
+    assert text == (
+        "1 of 3 candidates flew all 20 validation episodes, the worst crashed in 3; "
+        "the final table crashed in 1."
+    )
+    clean = [{**c, "crashes": 0} for c in cands]
+    assert _selection_spread({"candidates": clean, "validation_episodes": 20}).startswith(
+        "Every candidate flew all 20"
+    )
+    assert _selection_spread({"candidates": []}) == ""
+
+
 def test_reproduce_names_its_own_command_to_resume(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

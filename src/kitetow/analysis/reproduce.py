@@ -465,6 +465,25 @@ def reproduce_command(
     return cmd
 
 
+def _selection_spread(sel: dict[str, Any]) -> str:
+    """One sentence on how much the snapshots differed on validation (the report's reading of
+    whether the selection mattered)."""
+    cands = sel.get("candidates", [])
+    if not cands:
+        return ""
+    n = len(cands)
+    clean = sum(1 for c in cands if c["crashes"] == 0)
+    worst = max(c["crashes"] for c in cands)
+    final = next((c for c in cands if c["snapshot"] == "final"), None)
+    fin = f"; the final table crashed in {final['crashes']}" if final is not None else ""
+    if clean == n:
+        return f"Every candidate flew all {sel['validation_episodes']} validation episodes."
+    return (
+        f"{clean} of {n} candidates flew all {sel['validation_episodes']} validation episodes, "
+        f"the worst crashed in {worst}{fin}."
+    )
+
+
 def _verdict(learned: dict[str, Any], base: float) -> str:
     """The report's verdict on the learned policy: it learned to fly when its mean distance is
     more than twice the best baseline's ``base`` [m], and flew every time with no crash."""
@@ -874,16 +893,17 @@ def report_blocks(results: dict[str, Any], figs: dict[str, str], out: Path) -> l
         )
         blocks += [
             R.para(
-                "**Learned policy = a selected snapshot.** At this budget the greedy policy of "
-                "the Q table swings between flying and crashing from one checkpoint to the next, "
-                f"so the Q table was saved every {100 * every:g}% of the budget from 50% on and "
+                "**Learned policy = a selected snapshot.** Short of the paper's budget the "
+                "greedy policy of the Q table can swing between flying and crashing from one "
+                f"checkpoint to the next, so the Q table was saved every {100 * every:g}% of the "
+                "budget from 50% on and "
                 f"each snapshot (and the final table) flown greedily on "
                 f"{sel['validation_episodes']} validation episodes of "
                 f"{sel['validation_duration_s']:g} s (seed {sel['validation_seed']}, not the "
                 f"test episodes).{second} The learned policy is `{sel['selected']}` "
                 f"({sel['selected_decisions']:.3g} decisions). The paper used the final table of "
                 f"a run of {PAPER_BUDGET:.0e} decisions, {longer}, whose learning curve had "
-                "converged."
+                f"converged. {_selection_spread(sel)}"
             ),
             R.table(
                 (
