@@ -135,6 +135,17 @@ def test_reproduce_names_its_own_command_to_resume(
     assert meta["command"] == ["kitetow", "reproduce", "--scale", "smoke", "--out", str(out)]
 
 
+def test_cli_names_a_bad_environment_count(tmp_path: Path) -> None:
+    r = subprocess.run(
+        [sys.executable, "-m", "kitetow.cli", "reproduce", "--scale", "smoke", "--n-envs", "0",
+         "--out", str(tmp_path / "r"), "--no-progress"],
+        capture_output=True, text=True, check=False, cwd=tmp_path, env=ENV,
+    )  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    assert "--n-envs 0: expected an integer >= 1" in r.stderr
+    assert not (tmp_path / "r" / "run").exists()
+
+
 @pytest.mark.slow
 def test_reproduce_smoke_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "r"
