@@ -33,8 +33,9 @@ Scales (all with the paper's physics, observations, reward and SARSA schedules):
   psi0 = 0, 350 s episodes; 166 x 600 s test episodes with the flow from its start), Couette wind
   by default. 6-17 h of computing (the Couette flow: about 25 min more); in the linear wind
   with ``--n-envs 32`` about 1 h.
-* ``smoke``: a tiny test scale (2e4 decisions, 4e4 with 32 environments in the linear wind, 20 s episodes, 4 x 60 s test episodes) that runs
-  every step in about a minute; the kite does not learn to fly.
+* ``smoke``: a tiny test scale (2e4 decisions; 4e4 with 32 environments in the linear wind;
+  20 s episodes, 4 x 60 s test episodes) that runs every step in about a minute; the kite does
+  not learn to fly.
 """
 
 from __future__ import annotations
