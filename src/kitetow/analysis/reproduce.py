@@ -55,7 +55,6 @@ import xarray as xr
 
 from kitetow.config import Config, dump_config, load_config, parse_config
 from kitetow.constants import DEG
-from kitetow.physics.decision import BATCH_WIND_KINDS
 
 #: Length of the animated flight [s] (from the start of the flight figure's window).
 ANIMATION_S = 20.0
@@ -150,6 +149,9 @@ class Scale:
     def for_wind(self, kind: str, n_envs: int | None = None) -> Scale:
         """This scale for a wind of ``kind`` (the ``[wind] kind`` of the config), with the
         number of environments replaced by ``n_envs`` if given."""
+        # imported here: importing this module should not load numba and the kernels
+        from kitetow.physics.decision import BATCH_WIND_KINDS
+
         sc = self
         if kind in BATCH_WIND_KINDS and self.vector_budget is not None:
             sc = replace(sc, budget=self.vector_budget, n_envs=self.vector_n_envs or self.n_envs)
