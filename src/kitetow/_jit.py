@@ -140,77 +140,25 @@ def njit(func: F) -> F:
 
 
 def njit_inline(func: F) -> F:
-    """Compile ``func`` with the package-wide flags, inlined at numba-IR level into callers.
+    """Compile ``func`` with the package-wide flags; LLVM inlines it into every caller.
 
     Used for every function called inside the physics step (equations, integrators, wind
-    samplers, random numbers). Without it numba emits a real call per step that also
-    increments and decrements the reference counts of every array argument; inlined, the
-    reference counting is pruned and LLVM optimises the whole step as one body (measured:
-    about 3x faster steps).
+    samplers, random numbers). ``forceinline`` gives the compiled function LLVM's
+    ``alwaysinline`` attribute: numba types and compiles it once per signature, and LLVM pastes
+    its body into each caller, where the reference counting of its array arguments is pruned
+    and the whole step is optimised (and, in the batch kernel, vectorised) as one body.
+    Without inlining every step would be a real call with ~35 arguments and a returned tuple
+    going through the stack, about 3x slower. This also holds for calls to a function passed
+    as an argument (the integrator step, the wind sampler): numba resolves those at compile
+    time to the compiled overload, a direct call that LLVM inlines like any other.
+
+    numba's IR-level ``inline="always"`` would give the same machine code, but it deep-copies
+    and re-types the callee's IR at every call site of every specialisation (an RK4 step
+    inlines the wind and the equations four times): 10-200 s per kernel against 2-5 s.
     """
-    return _stable_identity(numba.njit(inline="always", **JIT_FLAGS)(func), func)
+    return _stable_identity(numba.njit(forceinline=True, **JIT_FLAGS)(func), func)
 
 
 def njit_parallel(func: F) -> F:
     """Compile ``func`` with the package-wide flags and ``parallel=True`` (prange loops)."""
     return _stable_identity(numba.njit(parallel=True, **JIT_FLAGS)(func), func)
-
-
-# ----------------------------------------------------------------------------- inlined calls
-# Kernels receive the integrator step and the wind sampler as dispatcher arguments. numba's
-# ``inline="always"`` acts only on calls to global (or closure) dispatchers, so ``step(...)``
-# on an argument compiles to a real call: for the physics step that meant ~35 arguments and a
-# returned tuple going through the stack every step, and a loop that LLVM cannot vectorise.
-# ``call_step(step, ...)`` / ``call_wind(wind, ...)`` are overloaded with ``inline="always"``:
-# at typing time the implementation for a given dispatcher is a forwarder that calls it as a
-# *global*, so the untyped inliner pastes its body (and, recursively, the bodies it calls
-# the same way) into the kernel. Without JIT they are plain calls.
-#
-# On Python 3.11 numba prints ``NumbaIRAssumptionWarning: variable '...' is not in scope`` (an
-# internal pedantic check) when a body inlined through an ``overload(inline="always")`` that
-# holds a branch (``a if c else b``, ``if``) is inlined twice into one function: rk4 calls the
-# wind four times per step, so the log, lognoise and gridded samplers trigger it there (not
-# with semi-implicit Euler). numba issue #9489 (open; not on Python 3.12); our code is valid
-# IR, and a compiled rk4 flight (lognoise, gridded) equals the NUMBA_DISABLE_JIT run bit for bit.
-
-
-def _def(name: str, n_args: int, body: str, ns: dict[str, Any]) -> Callable[..., Any]:
-    """``def name(f, a0, ..., a{n-1}): return <body>(a0, ...)`` compiled in namespace ``ns``."""
-    args = ", ".join(f"a{i}" for i in range(n_args))
-    exec(f"def {name}(f, {args}):\n    return {body}({args})\n", ns)
-    return ns[name]  # type: ignore[no-any-return,unused-ignore]
-
-
-def _make_inlining_call(n_args: int, name: str) -> Callable[..., Any]:
-    """A function ``name(f, a0, ..., a{n-1})`` = ``f(a0, ...)`` whose numba implementation for
-    a dispatcher ``f`` calls it as a global (so its body is inlined when it is ``inline``)."""
-    from numba.core import types
-    from numba.extending import overload
-
-    stub = _def(name, n_args, "f", {})
-    stub.__module__ = __name__
-    stub.__doc__ = f"``f(a0, ..., a{n_args - 1})`` with the body of ``f`` inlined."
-    forwarders: dict[int, Callable[..., Any]] = {}
-    generic = _def("fwd", n_args, "f", {})
-
-    def select(f: Any, *args: Any) -> Callable[..., Any] | None:
-        if isinstance(f, types.Dispatcher):
-            disp = f.dispatcher
-            if id(disp) not in forwarders:
-                forwarders[id(disp)] = _def("fwd", n_args, "TARGET", {"TARGET": disp})
-            return forwarders[id(disp)]
-        return generic
-
-    ns: dict[str, Any] = {"select": select}
-    args = ", ".join(f"a{i}" for i in range(n_args))
-    exec(f"def typer(f, {args}):\n    return select(f, {args})\n", ns)
-    options = {k: v for k, v in JIT_FLAGS.items() if k != "cache"}  # inlined: nothing to cache
-    overload(stub, inline="always", jit_options=options)(ns["typer"])  # type: ignore[arg-type]
-    return stub
-
-
-#: ``call_step(step, p, y, t, cl, cd, cpsi, spsi, wind, wdata, wrng)``: an integrator step,
-#: inlined into the calling kernel.
-call_step = _make_inlining_call(10, "call_step")
-#: ``call_wind(wind, wdata, wrng, t, x, y, z)``: a wind sampler, inlined into the caller.
-call_wind = _make_inlining_call(6, "call_wind")

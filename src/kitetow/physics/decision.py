@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from kitetow._jit import call_step, njit
+from kitetow._jit import njit
 from kitetow.physics.layout import (
     CRASHED,
     NONFINITE,
@@ -248,7 +248,7 @@ def integrate_interval(
     else:
         nf = s[S_STEP]  # the step count as a float (exact): t = t0 + n h as before
         while True:
-            y, aux = call_step(step, pt, y, t0 + nf * h, cl, cd, cpsi, spsi, wind, wdata, wrng)
+            y, aux = step(pt, y, t0 + nf * h, cl, cd, cpsi, spsi, wind, wdata, wrng)
             nf += 1.0
             n_done += 1
             # traction power T e_r,h . v_v, with the step's tension and the new vehicle velocity
@@ -400,8 +400,8 @@ def integrate_interval_batch(
             lim = z[_R_LIM, k]
             live = fi < lim
             t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
-            y1, aux = call_step(
-                step, pt, y, t, z[_R_CL, k], z[_R_CD, k], z[_R_CPSI, k], z[_R_SPSI, k],
+            y1, aux = step(
+                pt, y, t, z[_R_CL, k], z[_R_CD, k], z[_R_CPSI, k], z[_R_SPSI, k],
                 wind, wdata, wrng,
             )  # fmt: skip
             crash = live and y1[2] <= z_crash
@@ -545,7 +545,7 @@ def rollout_fixed(
     traj[0, :] = s
     rows = 1
     for i in range(n_steps):
-        y, aux = call_step(step, pt, y, t0 + n * h, cl, cd, cpsi, spsi, wind, wdata, wrng)
+        y, aux = step(pt, y, t0 + n * h, cl, cd, cpsi, spsi, wind, wdata, wrng)
         n += 1
         if aux[7]:
             s[S_N_FALLBACK] += 1.0

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from kitetow._jit import call_wind, njit_inline
+from kitetow._jit import njit_inline
 from kitetow.physics.dynamics import accelerations
 from kitetow.physics.layout import (
     P_DT,
@@ -120,7 +120,7 @@ def semi_implicit_euler(
     kx, ky, kz, kvx, kvy, kvz, vx, vy, vvx0, vvy0 = y
     h = p[P_DT]
     gain = impulse_gain(p, y)
-    ux, uy, uz = call_wind(wind, wdata, wrng, t, kx, ky, kz)
+    ux, uy, uz = wind(wdata, wrng, t, kx, ky, kz)
     aux = accelerations(
         p, kx, ky, kz, kvx, kvy, kvz, vx, vy, vvx0, vvy0, ux, uy, uz, cl, cd, cpsi, spsi
     )
@@ -170,7 +170,7 @@ def _deriv(
     wrng: np.ndarray,
 ) -> Any:
     """dy/dt and the accelerations' auxiliary outputs."""
-    ux, uy, uz = call_wind(wind, wdata, wrng, t, y[0], y[1], y[2])
+    ux, uy, uz = wind(wdata, wrng, t, y[0], y[1], y[2])
     a = accelerations(
         p,
         y[0],

@@ -120,7 +120,7 @@ class GriddedWindError(ValueError):
 
 
 # ============================================================================ compiled kernels
-# The samplers are inlined into the physics step (kitetow._jit.call_wind). What a sample costs
+# The samplers are inlined into the physics step (kitetow._jit.njit_inline). What a sample costs
 # there is mostly the latency from the kite position to the velocity, which the next step waits
 # for: the helpers keep that chain short (no division, no floor, no search; the cell inside the
 # box without a modulo; x and y blended before z, so that the height fraction, which needs a
@@ -270,8 +270,8 @@ def gridded_hold_kernel(
     """Trilinear in space, zero-order hold in time (the paper's rule).
 
     ``data = (blob,)``, one float32 array holding parameters, z table and padded frames
-    (layout: the comment above :data:`G_INV_DX`). Inlined into the physics step at numba-IR
-    level (``njit_inline``), like every sampler.
+    (layout: the comment above :data:`G_INV_DX`). Inlined into the physics step by LLVM
+    (``njit_inline``), like every sampler.
     """
     a = data[0]
     off, gx, fx, gy, fy, fz = _cell(a, x, y, z)
