@@ -40,3 +40,61 @@ def test_numba_uses_the_digest_directory(monkeypatch: pytest.MonkeyPatch, tmp_pa
     d = _jit.cache_dir()
     assert d.parent == tmp_path
     assert d.name.endswith(_jit.source_digest())
+
+
+_CHUNK = """
+import json
+import kitetow
+from kitetow.config import parse_config
+from kitetow.rl.trainer import Trainer
+tr = Trainer(parse_config({"train": {"budget_decisions": 200}}))
+st = tr.init_state()
+tr.run_chunk(st, 5)
+print(json.dumps({"file": kitetow.__file__, "q": st.q.tolist()}))
+"""
+
+
+def test_two_checkouts_share_one_cache(tmp_path: Path) -> None:
+    """Kernels are filed by their path inside the package: a second copy of the same source
+    at another path loads them (no new index files) and computes the same."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    cache = tmp_path / "cache"
+    results = []
+    for name in ("a", "b"):
+        src = tmp_path / name / "src"
+        src.mkdir(parents=True)
+        _copy_package(src)
+        env = {**os.environ, "KITETOW_CACHE": str(cache), "PYTHONPATH": str(src)}
+        env.pop("NUMBA_CACHE_DIR", None)
+        out = subprocess.run(
+            [sys.executable, "-c", _CHUNK], env=env, capture_output=True, text=True, check=True
+        )
+        results.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        indexes = sorted(p.relative_to(cache) for p in cache.rglob("*.nbi"))
+        if name == "a":
+            first = indexes
+    assert results[0]["file"].startswith(str(tmp_path / "a"))
+    assert results[1]["file"].startswith(str(tmp_path / "b"))
+    assert results[0]["q"] == results[1]["q"]
+    assert indexes == first  # the second checkout wrote no index of its own
+    assert any("kitetow/rl" in str(p) for p in first)
+
+
+def test_prune_cache_removes_only_stale_siblings(tmp_path: Path) -> None:
+    import os
+    import time
+
+    keep, fresh, stale = tmp_path / "keep", tmp_path / "fresh", tmp_path / "stale"
+    for d in (keep, fresh, stale):
+        d.mkdir()
+    old = time.time() - 30 * 86400
+    os.utime(stale, (old, old))
+    os.utime(keep, (old, old))
+    assert _jit.prune_cache(keep) == [stale]
+    assert keep.exists()
+    assert fresh.exists()
+    assert not stale.exists()

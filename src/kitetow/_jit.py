@@ -1,8 +1,9 @@
 """One place for the numba compilation flags of every kernel in the package.
 
 It is also the only module that touches numba internals, each behind one documented function
-with a safe fallback: :func:`_stable_identity` (a dispatcher UUID fixed by name, for the cache)
-and :func:`fast_entry` (a compiled overload's entry point, skipping the dispatch).
+with a safe fallback: :func:`_stable_identity` (a dispatcher UUID fixed by name, for the cache),
+:func:`_package_locator` (cache files named by their path inside the package) and
+:func:`fast_entry` (a compiled overload's entry point, skipping the dispatch).
 
 ``fastmath`` is off (strict IEEE arithmetic): ``nnan``/``ninf`` would let LLVM delete the NaN
 checks that turn a numerical blow-up into a status code, ``reassoc`` would make results depend
@@ -72,19 +73,82 @@ def cache_dir() -> Path:
 #: Cache directories of other sources untouched for this long are removed [s].
 _STALE_AFTER_S = 7 * 86400.0
 
+#: The package directory (cache paths of its kernels are relative to it).
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def prune_cache(keep: Path, older_than_s: float = _STALE_AFTER_S) -> list[Path]:
+    """Remove the cache directories beside ``keep`` not used for ``older_than_s``; the removed.
+
+    Called when a new source digest creates its cache directory (once per edit or version,
+    never on an ordinary import) and by ``kitetow cache clean``.
+    """
+    removed: list[Path] = []
+    now = time.time()
+    with contextlib.suppress(OSError):
+        for old in keep.parent.iterdir():
+            if old != keep and old.is_dir() and now - old.stat().st_mtime > older_than_s:
+                shutil.rmtree(old, ignore_errors=True)
+                removed.append(old)
+    return removed
+
+
+def _package_locator() -> type | None:
+    """A numba cache locator for the kernels of this package, or None (another numba).
+
+    numba's own locator for ``$NUMBA_CACHE_DIR`` files a kernel under a hash of its source
+    file's *absolute* directory, so a second checkout or a moved one of the same commit
+    compiles everything again. This one files it under the module's path inside the package
+    (``physics/decision.py`` -> ``<cache_dir>/kitetow/physics``); freshness stays numba's check of the
+    source file's SHA-256, and :func:`cache_dir` already keys the whole tree by the digest of
+    every kernel source. Uses numba's ``caching.UserProvidedCacheLocator`` and
+    ``CacheImpl._locator_classes`` (internal; without them numba's default applies).
+    """
+    try:
+        from numba.core import caching
+
+        base = caching.UserProvidedCacheLocator
+        impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+        locators = impl._locator_classes  # type: ignore[union-attr]
+    except (ImportError, AttributeError):
+        return None
+
+    class PackageCacheLocator(base):  # type: ignore[misc,valid-type]
+        """Cache path relative to the package: shared by every checkout of one source."""
+
+        def __init__(self, py_func: Any, py_file: str) -> None:
+            super().__init__(py_func, py_file)
+            rel = Path(py_file).resolve().relative_to(_PACKAGE_DIR)
+            root = numba.config.CACHE_DIR  # type: ignore[attr-defined]
+            self._cache_path = os.path.join(root, "kitetow", *rel.parent.parts)
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            try:
+                Path(py_file).resolve().relative_to(_PACKAGE_DIR)
+            except ValueError:
+                return None  # not a kitetow module: numba's own locators
+            return super().from_function(py_func, py_file)
+
+    if not any(getattr(c, "__name__", "") == "PackageCacheLocator" for c in locators):
+        locators.insert(0, PackageCacheLocator)
+    return PackageCacheLocator
+
 
 def _configure_cache() -> None:
-    """Point numba's cache at :func:`cache_dir` before any kernel is decorated, and remove the
-    directories of other sources not used for :data:`_STALE_AFTER_S`."""
+    """Point numba's cache at :func:`cache_dir` (for every cached kernel of the process, the
+    user's own too, so that a kernel calling kitetow's is keyed by kitetow's source) and file
+    the package's kernels by their path inside the package. A new digest directory prunes the
+    stale ones (:func:`prune_cache`)."""
     with contextlib.suppress(OSError):  # unwritable home: numba falls back to __pycache__
         d = cache_dir()
+        new = not d.exists()
         d.mkdir(parents=True, exist_ok=True)
         d.touch()
         numba.config.CACHE_DIR = str(d)  # type: ignore[attr-defined]
-        now = time.time()
-        for old in d.parent.iterdir():
-            if old != d and old.is_dir() and now - old.stat().st_mtime > _STALE_AFTER_S:
-                shutil.rmtree(old, ignore_errors=True)
+        _package_locator()
+        if new:
+            prune_cache(d)
 
 
 _configure_cache()
