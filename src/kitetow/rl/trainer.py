@@ -317,6 +317,30 @@ def prefer_passive_wait() -> None:
 
 
 # ----------------------------------------------------------------------------- the kernel
+@njit
+def _physics_round_serial(
+    env_s: np.ndarray,
+    p: np.ndarray,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    psi: np.ndarray,
+    acts: np.ndarray,
+    active: np.ndarray,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    env_rng: np.ndarray,
+    outs: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """:func:`_physics_round` in the calling thread (one environment: no thread start-up)."""
+    for k in range(env_s.shape[0]):
+        if active[k]:
+            status[k] = run_decision(
+                env_s[k], p, cl, cd, psi, acts[k], step, wind, wdata, env_rng[k], outs[k]
+            )
+
+
 @njit_parallel
 def _physics_round(
     env_s: np.ndarray,
@@ -453,14 +477,7 @@ def _train_chunk(
             active[k] = True
             counters[C_DECISIONS] = t + 1
         # 2. physics, in parallel over environments
-        if n_env == 1:
-            status[0] = run_decision(
-                env_s[0], p, cl, cd, psi, acts[0], step, wind, wdata, env_rng[0], outs[0]
-            )
-        else:
-            physics_round(
-                env_s, p, cl, cd, psi, acts, active, step, wind, wdata, env_rng, outs, status
-            )
+        physics_round(env_s, p, cl, cd, psi, acts, active, step, wind, wdata, env_rng, outs, status)
         # 3. rewards, terminal updates, metrics and resets, sequentially in environment order
         for k in range(n_env):
             if not active[k]:
@@ -546,7 +563,12 @@ class Trainer:
         self.step = get_integrator(config.integrator.scheme)
         # K > 1 with a wind the SIMD kernel vectorises: physics through the batch kernel
         self.batch_physics = int(config.train.n_envs) > 1 and wind.kind in BATCH_WIND_KINDS
-        self.physics_round = _physics_round_batch if self.batch_physics else _physics_round
+        if self.batch_physics:
+            self.physics_round = _physics_round_batch
+        elif int(config.train.n_envs) == 1:
+            self.physics_round = _physics_round_serial
+        else:
+            self.physics_round = _physics_round
         self.space = ObservationSpace.from_config(config)
         self.rp = reward_params(config)
         self.sp = schedule_params(config)
