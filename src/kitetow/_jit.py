@@ -219,8 +219,12 @@ def njit_inline(func: F) -> F:
     numba's IR-level ``inline="always"`` would give the same machine code, but it deep-copies
     and re-types the callee's IR at every call site of every specialisation (an RK4 step
     inlines the wind and the equations four times): 10-200 s per kernel against 2-5 s.
+
+    Not cached on disk: their code lives in the cached kernels that inline them, and writing
+    dozens of small cache entries cost more than compiling them again for a new kernel.
     """
-    return _stable_identity(numba.njit(forceinline=True, **JIT_FLAGS)(func), func)
+    options = {**JIT_FLAGS, "cache": False}
+    return _stable_identity(numba.njit(forceinline=True, **options)(func), func)
 
 
 def njit_parallel(func: F) -> F:
