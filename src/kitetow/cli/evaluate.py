@@ -19,7 +19,8 @@ _PROTOCOL_HELP = (
 
 
 def _fail(err: Exception, code: int = 2) -> typer.Exit:
-    console.print(f"[red]{err}[/red]")
+    # one line however narrow the terminal: the message names files a user copies
+    console.print(str(err), style="red", soft_wrap=True, markup=False, highlight=False)
     return typer.Exit(code)
 
 
