@@ -14,4 +14,6 @@ echo "[check] ruff format --check"; ruff format --check src tests benchmarks
 echo "[check] mypy";               mypy
 echo "[check] import contracts";   PYTHONPATH=src lint-imports
 echo "[check] pytest"
-pytest --cov=kitetow --cov-report=term "$@"
+# Two worker processes (the machine's cores); a test file stays on one worker, so the kernels
+# its tests share compile once. KITETOW_TEST_WORKERS=0 runs in this process.
+pytest -n "${KITETOW_TEST_WORKERS:-2}" --dist loadfile --cov=kitetow --cov-report=term "$@"
