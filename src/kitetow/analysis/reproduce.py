@@ -392,7 +392,9 @@ def reproduce(
             if not resume and not (run_dir / "config.toml").exists():
                 create_run(cfg, run_dir, command=command)
             if progress:
-                rep.say("compiling the kernels (about 30-90 s on a fresh install) ...")
+                rep.say(
+                    "loading the kernels (compiled on the first run after an install, ~30 s) ..."
+                )
             trainer = None
             if sc.select_snapshots:
                 from kitetow.analysis.evaluation import SNAPSHOT_DIR, SnapshotTrainer

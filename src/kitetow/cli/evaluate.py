@@ -83,7 +83,9 @@ def evaluate_cmd(
             every,
             switch_time,
         )
-        console.print("compiling the evaluation kernels (first run: about 30 s) ...")
+        console.print(
+            "loading the evaluation kernels (compiled on the first run after an install, ~15 s) ..."
+        )
         with rep.bars() as factory:
             evals = evaluate_run(
                 run, names, settings, fit_method=cast(Any, method), progress_factory=factory,

@@ -36,7 +36,7 @@ def simulate_cmd(
 
     cfg = _load(config)
     out.mkdir(parents=True, exist_ok=True)
-    with console.status("compiling and flying (first run compiles the kernels, ~30 s)"):
+    with console.status("flying (the first run after an install compiles the kernels, ~10 s)"):
         traj = simulate(cfg, duration=duration, alpha_deg=alpha_deg, psi_deg=psi_deg)
     traj.to_netcdf(out / "trajectory.nc", engine="h5netcdf")
     paths = save_figure(trajectory_figure(traj), str(out / "trajectory"))

@@ -55,7 +55,7 @@ def train_cmd(
             run_dir = out if out is not None else default_run_dir(config)
             create_run(cfg, run_dir, command=["kitetow", *sys.argv[1:]])
             console.print(f"run directory: {run_dir}")
-        console.print("compiling the kernels (about 20-40 s per process) ...")
+        console.print("loading the kernels (compiled on the first run after an install, ~15 s) ...")
         result = train_run(run_dir, resume=resume is not None, progress=progress, log=console.print)
     except (ConfigError, RunError) as err:
         console.print(f"[red]{err}[/red]")
