@@ -38,3 +38,32 @@ def test_config_dump_and_check(tmp_path: Path) -> None:
     r = _kitetow("config", "check", str(path), cwd=tmp_path)
     assert r.returncode == 2
     assert "kite.wingspan" in r.stdout
+
+
+def test_cache_info_and_clean(tmp_path: Path) -> None:
+    """``kitetow cache`` shows the cache of this source and removes other versions' kernels."""
+    import os
+
+    cache = tmp_path / "cache"
+    env = {**os.environ, "KITETOW_CACHE": str(cache)}
+    env.pop("NUMBA_CACHE_DIR", None)
+
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        cmd = [sys.executable, "-m", "kitetow.cli", "cache", *args]
+        return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True)
+
+    r = run("info")
+    assert r.returncode == 0, r.stderr
+    assert str(cache / "numba") in r.stdout
+    here = next((cache / "numba").iterdir())
+    other = cache / "numba" / "py311-numba0.0-0123456789abcdef"
+    (other / "kitetow").mkdir(parents=True)
+    (other / "kitetow" / "k.nbi").write_bytes(b"x" * 1000)
+    assert "other version py311-numba0.0-0123456789abcdef: 1 kernels" in run("info").stdout
+    r = run("clean")
+    assert r.returncode == 0, r.stderr
+    assert not other.exists()
+    assert here.exists()
+    assert "1 cache directory removed" in r.stdout
+    assert run("clean", "--all").returncode == 0
+    assert not here.exists()

@@ -20,6 +20,7 @@ app.add_typer(wind_app, name="wind")
 for _mod in (
     "kitetow.cli.simulate",
     "kitetow.cli.config_cmd",
+    "kitetow.cli.cache_cmd",
     "kitetow.cli.wind_gridded",
     "kitetow.cli.wind_couette",
     "kitetow.cli.train",
