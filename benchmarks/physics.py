@@ -29,8 +29,8 @@ from kitetow._rng import integer, seed_states, uniform
 from kitetow.config import Config, parse_config
 from kitetow.physics import layout as L
 from kitetow.physics import pack, reset_state, run_decision
-from kitetow.physics.decision import BATCH_LANES, batch_wind_data, run_decision_batch
-from kitetow.physics.integrators import get_integrator
+from kitetow.physics.decision import BATCH_LANES, batch_mode, batch_wind_data, run_decision_batch
+from kitetow.physics.integrators import WIND_AT_START, get_integrator
 from kitetow.wind import ConstantWind, LogNoiseWind, WindSource
 
 ORIGINAL_CPP_STEPS_PER_S = 5.8e6
@@ -52,7 +52,10 @@ def random_decisions(s, p, cl, cd, psi, step, wind, wdata, rng, n_decisions):
 
 
 @numba.njit(cache=True)
-def random_decisions_batch(env, p, cl, cd, psi, step, wind, wdata, rng, n_rounds, outs, status):
+def random_decisions_batch(
+    env, p, cl, cd, psi, step, wind, wdata, env_rng, prefetch, lane_step, rng, n_rounds, outs,
+    status,
+):  # fmt: skip
     """``n_rounds`` random decisions of every environment of ``env`` through the batch kernel."""
     n_env = env.shape[0]
     rows = np.arange(n_env)
@@ -61,7 +64,10 @@ def random_decisions_batch(env, p, cl, cd, psi, step, wind, wdata, rng, n_rounds
     for _ in range(n_rounds):
         for k in range(n_env):
             acts[k] = integer(rng, 9)
-        run_decision_batch(env, rows, p, cl, cd, psi, acts, step, wind, wdata, rng, outs, status)
+        run_decision_batch(
+            env, rows, p, cl, cd, psi, acts, step, wind, wdata, env_rng, prefetch, lane_step,
+            outs, status,
+        )  # fmt: skip
         for k in range(n_env):
             total += int(outs[k, L.O_N_STEPS])
             if status[k] != L.RUNNING:
@@ -79,10 +85,13 @@ def measure_batch(config: Config, wind: WindSource, n_decisions: int, repeats: i
     for k in range(BATCH_LANES):
         reset_state(env[k], pa.p, 50.0, 0.0, np.pi / 3, 0.0, 7, 5, 0.0)
     rng = seed_states(config.seed, 1)[0]
+    env_rng = seed_states(config.seed + 1, BATCH_LANES)
     outs = np.zeros((BATCH_LANES, L.N_OUT))
     status = np.zeros(BATCH_LANES, dtype=np.int64)
     wdata = batch_wind_data(wind.data)
-    args = (pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wdata, rng)
+    mode = batch_mode(WIND_AT_START[config.integrator.scheme], wind.vectorisable)
+    assert mode is not None, "this wind and integrator run the scalar kernel"
+    args = (pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wdata, env_rng, *mode, rng)
     random_decisions_batch(env, *args, 2, outs, status)
     rounds = max(1, n_decisions // BATCH_LANES)
     return best_rate(lambda: random_decisions_batch(env, *args, rounds, outs, status), repeats)

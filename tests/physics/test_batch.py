@@ -8,9 +8,17 @@ import pytest
 from kitetow._rng import seed_states
 from kitetow.physics import layout as L
 from kitetow.physics import pack, reset_state, run_decision
-from kitetow.physics.decision import BATCH_LANES, batch_wind_data, run_decision_batch
-from kitetow.physics.integrators import get_integrator
-from kitetow.wind import ConstantWind, LinearWind
+from kitetow.physics.decision import (
+    BATCH_FUSED,
+    BATCH_LANES,
+    BATCH_PREFETCHED,
+    batch_mode,
+    batch_wind_data,
+    run_decision_batch,
+)
+from kitetow.physics.integrators import WIND_AT_START, get_integrator
+from kitetow.wind import ConstantWind, LinearWind, LogNoiseWind, LogWind
+from kitetow.wind.gridded import GriddedWind
 from tests.conftest import config_with
 
 
@@ -25,23 +33,48 @@ def _start(pa: object, rng: np.random.Generator, n: int) -> np.ndarray:
     return env
 
 
+def _gridded(time_interpolation: str, z: np.ndarray) -> GriddedWind:
+    """A turbulent-looking field: 12 m/s mean plus 2 m/s noise, periodic 320 x 180 m."""
+    rng = np.random.default_rng(3)
+    frames = rng.standard_normal((6, z.size, 18, 32, 3)).astype(np.float32) * 2.0
+    frames[..., 0] += 12.0
+    return GriddedWind(
+        frames, z, x0=0.0, dx=10.0, y0=-90.0, dy=10.0, dt_frame=1.5,
+        time_interpolation=time_interpolation,  # type: ignore[arg-type]
+    )  # fmt: skip
+
+
+_UNIFORM_Z = np.linspace(0.0, 60.0, 13)
+_CHEBYSHEV_Z = 50.0 * (1.0 - np.cos(np.linspace(0.0, np.pi / 2, 17)))
+
+
 @pytest.mark.parametrize(
     ("scheme", "wind", "n_env"),
     [
         ("semi_implicit_euler", ConstantWind((12.0, 0.0, 0.0)), BATCH_LANES),
         ("semi_implicit_euler", LinearWind(8.0, 0.14), 5),
         ("rk4", LinearWind(10.0, 0.05), BATCH_LANES),
+        ("semi_implicit_euler", LogWind(2.4, 0.1), 11),
+        ("semi_implicit_euler", LogNoiseWind(2.4, 0.1, (1.5, 0.3, 0.3)), BATCH_LANES),
+        ("semi_implicit_euler", _gridded("hold", _UNIFORM_Z), BATCH_LANES),
+        ("semi_implicit_euler", _gridded("linear", _CHEBYSHEV_Z), 7),
     ],
+    ids=["constant", "linear", "linear-rk4", "log", "lognoise", "gridded-hold", "gridded-linear"],
 )
 def test_batch_equals_scalar(scheme: str, wind: object, n_env: int) -> None:
     """Decision by decision from the same states: same statuses and step counts, states and
-    outputs equal to rounding; some lanes crash, some reach the time limit, some are idle."""
+    outputs equal to rounding; some lanes crash, some reach the time limit, some are idle.
+    Arithmetic winds are fused into the vectorised step, the others prefetched per lane, each
+    lane drawing from its own stream as the scalar kernel does."""
     cfg = config_with(episode={"duration": 6.0})
     pa = pack(cfg)
     step = get_integrator(scheme)
+    mode = batch_mode(WIND_AT_START[scheme], wind.vectorisable)  # type: ignore[attr-defined]
+    assert mode == (BATCH_FUSED if wind.vectorisable else BATCH_PREFETCHED)  # type: ignore[attr-defined]
     rng = np.random.default_rng(7)
     env = _start(pa, rng, BATCH_LANES)
-    wrng = seed_states(0, 1)[0]
+    env_rng = seed_states(0, BATCH_LANES)
+    ref_rng = env_rng.copy()
     rows = np.sort(rng.choice(BATCH_LANES, n_env, replace=False)).astype(np.int64)
     outs = np.zeros((BATCH_LANES, L.N_OUT))
     status = np.full(BATCH_LANES, -1, dtype=np.int64)
@@ -57,13 +90,14 @@ def test_batch_equals_scalar(scheme: str, wind: object, n_env: int) -> None:
             for k in rows:
                 st_ref[k] = run_decision(
                     ref[k], pa.p, pa.cl, pa.cd, pa.psi, int(acts[k]), step,
-                    wind.kernel, wind.data, wrng, out_ref[k],  # type: ignore[attr-defined]
+                    wind.kernel, wind.data, ref_rng[k], out_ref[k],  # type: ignore[attr-defined]
                 )  # fmt: skip
             status[:] = -1
             run_decision_batch(
                 env, rows, pa.p, pa.cl, pa.cd, pa.psi, acts, step,
-                wind.kernel, wdata, wrng, outs, status,  # type: ignore[attr-defined]
+                wind.kernel, wdata, env_rng, *mode, outs, status,  # type: ignore[attr-defined]
             )  # fmt: skip
+            np.testing.assert_array_equal(env_rng, ref_rng)  # the same draws, lane by lane
             np.testing.assert_array_equal(status, st_ref)
             np.testing.assert_array_equal(outs[rows, L.O_N_STEPS], out_ref[rows, L.O_N_STEPS])
             np.testing.assert_allclose(env, ref, rtol=1e-9, atol=1e-9)

@@ -194,6 +194,45 @@ def test_batch_mode_shares_one_table() -> None:
     assert per_env == [500, 500, 500, 500]
 
 
+@pytest.mark.parametrize("kind", ["gridded", "lognoise", "constant"])
+def test_batch_physics_for_every_wind_and_thread_count(kind: str) -> None:
+    """K = 16: every wind goes through the SIMD kernel with semi-implicit Euler (fused or
+    prefetched), RK4 only with a fused wind; 1 and 2 threads give bit-identical runs."""
+    from kitetow.physics.decision import BATCH_FUSED, BATCH_PREFETCHED
+    from kitetow.wind.gridded import GriddedWind
+
+    wind = None
+    if kind == "gridded":
+        rng = np.random.default_rng(5)
+        frames = 12.0 + 2.0 * rng.standard_normal((5, 11, 12, 16, 3)).astype(np.float32)
+        wind = GriddedWind(frames, np.linspace(0.0, 60.0, 11), x0=0.0, dx=20.0, y0=-120.0,
+                           dy=20.0, dt_frame=2.0)  # fmt: skip
+        cfg = small_config(train={"n_envs": 16, "budget_decisions": 1600})
+    else:
+        cfg = small_config(wind={"kind": kind}, train={"n_envs": 16, "budget_decisions": 1600})
+    tr = Trainer(cfg, wind=wind)
+    assert tr.batch_physics
+    assert tr.wind_hooks == (BATCH_FUSED if kind == "constant" else BATCH_PREFETCHED)
+    # RK4 samples the wind four times a step: only a fused wind goes through the SIMD kernel
+    rk4 = cfg.model_copy(update={"integrator": cfg.integrator.model_copy(update={"scheme": "rk4"})})
+    assert Trainer(rk4, wind=wind).batch_physics == (kind == "constant")
+    assert not Trainer(small_config(train={"n_envs": 15})).batch_physics
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        a = tr.init_state(0)
+        ma = _run(tr, a)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        b = tr.init_state(0)
+        mb = _run(tr, b)
+    finally:
+        numba.set_num_threads(old)
+    assert a.equal(b)
+    _metrics_equal(ma, mb)
+    assert a.decisions == 1600
+    assert ma["return"].size > 16
+
+
 class _OffsetWind(ConstantWind):
     @property
     def time_offset_range(self) -> float:

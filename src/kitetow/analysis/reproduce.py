@@ -118,8 +118,9 @@ class Scale:
         Episodes of the second validation round [-].
     vector_budget, vector_n_envs
         Budget [-] and environments [-] that replace ``budget`` and ``n_envs`` when the wind is
-        one the batch kernel vectorises (:data:`~kitetow.physics.decision.BATCH_WIND_KINDS`:
-        constant, linear), about 6x faster per core than the scalar kernel; ``None`` keeps
+        one the batch kernel fuses into its vectorised step (:data:`kitetow.wind.
+        VECTORISABLE_KINDS`: constant, linear), about 4x faster per core than the scalar
+        kernel; ``None`` keeps
         ``budget`` and ``n_envs`` for every wind. A scale is then a time budget rather than a
         decision count: quick trains for about 3-5 minutes on 2 idle cores in any wind.
     """
@@ -150,10 +151,10 @@ class Scale:
         """This scale for a wind of ``kind`` (the ``[wind] kind`` of the config), with the
         number of environments replaced by ``n_envs`` if given."""
         # imported here: importing this module should not load numba and the kernels
-        from kitetow.physics.decision import BATCH_WIND_KINDS
+        from kitetow.wind import VECTORISABLE_KINDS
 
         sc = self
-        if kind in BATCH_WIND_KINDS and self.vector_budget is not None:
+        if kind in VECTORISABLE_KINDS and self.vector_budget is not None:
             sc = replace(sc, budget=self.vector_budget, n_envs=self.vector_n_envs or self.n_envs)
         if n_envs is not None:
             if n_envs < 1:

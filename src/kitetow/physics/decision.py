@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from kitetow._jit import njit
+from kitetow._jit import njit, njit_inline
 from kitetow.physics.layout import (
     CRASHED,
     NONFINITE,
@@ -314,7 +314,76 @@ _R_LIM = 21  # steps allowed (-1 after a crash)
 _R_CRASH = 22  # 1 after a crash
 _R_CL, _R_CD, _R_CPSI, _R_SPSI = 23, 24, 25, 26  # controls of the interval
 _R_T0, _R_NF = 27, 28  # flow-time offset and step count at the start (t = t0 + (n + i) h)
-_N_ROWS = 29
+_R_U = 29  # 3 rows: the wind at the lane's kite at the start of the step (prefetched winds)
+_N_ROWS = 32
+
+
+# The two ways the batch kernel gets the wind, each a pair of compiled hooks (prefetch, lane
+# step) that the kernel receives as arguments, so the choice is made at compile time:
+# * fused: the wind sampler is inlined into the vectorised loop with the step (pure arithmetic
+#   winds: constant, linear);
+# * prefetched: before each step a scalar loop samples the wind at every live lane's kite into
+#   the scratch, each lane drawing from its own random stream, and the vectorised step reads it
+#   from there. Any wind works (gathers from a gridded field, a log, random numbers), for
+#   integrators that sample the wind once per step at its start (semi-implicit Euler); the
+#   inputs of every step are those of the scalar kernel, so results equal it to rounding.
+@njit_inline
+def _prefetch_none(
+    z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
+    rows: np.ndarray,
+) -> None:  # fmt: skip
+    """Fused mode: nothing to sample before the step."""
+    return None
+
+
+@njit_inline
+def _prefetch_wind(
+    z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
+    rows: np.ndarray,
+) -> None:  # fmt: skip
+    """Prefetched mode: the wind at the kite of every lane still running, into ``z[_R_U:]``.
+
+    A lane samples (and draws from its stream ``env_rng[rows[k]]``) only while it runs, as
+    the scalar kernel does: one sample per step taken."""
+    for k in range(n):
+        if fi < z[_R_LIM, k]:
+            t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
+            u, v, w = wind(wdata, env_rng[rows[k]], t, z[0, k], z[1, k], z[2, k])
+            z[_R_U, k] = u
+            z[_R_U + 1, k] = v
+            z[_R_U + 2, k] = w
+
+
+@njit_inline
+def _scratch_wind(
+    k: int, z: np.ndarray, t: float, x: float, y: float, zk: float
+) -> tuple[float, float, float]:
+    """A wind "sampler" that returns lane ``k``'s prefetched wind (data = lane, rng = scratch)."""
+    return z[_R_U, k], z[_R_U + 1, k], z[_R_U + 2, k]
+
+
+@njit_inline
+def _lane_step_fused(
+    step: Any, pt: Any, y: Any, t: float, cl: float, cd: float, cpsi: float, spsi: float,
+    wind: Any, wdata: Any, wrng: np.ndarray, z: np.ndarray, k: int,
+) -> Any:  # fmt: skip
+    """Fused mode: the step with the wind sampler itself."""
+    return step(pt, y, t, cl, cd, cpsi, spsi, wind, wdata, wrng)
+
+
+@njit_inline
+def _lane_step_prefetched(
+    step: Any, pt: Any, y: Any, t: float, cl: float, cd: float, cpsi: float, spsi: float,
+    wind: Any, wdata: Any, wrng: np.ndarray, z: np.ndarray, k: int,
+) -> Any:  # fmt: skip
+    """Prefetched mode: the step with lane ``k``'s wind read from the scratch."""
+    return step(pt, y, t, cl, cd, cpsi, spsi, _scratch_wind, k, z)
+
+
+#: ``(prefetch, lane_step)`` hooks of the fused mode.
+BATCH_FUSED = (_prefetch_none, _lane_step_fused)
+#: ``(prefetch, lane_step)`` hooks of the prefetched mode.
+BATCH_PREFETCHED = (_prefetch_wind, _lane_step_prefetched)
 
 
 @njit
@@ -329,7 +398,9 @@ def integrate_interval_batch(
     step: Any,
     wind: Any,
     wdata: Any,
-    wrng: np.ndarray,
+    env_rng: np.ndarray,
+    prefetch: Any,
+    lane_step: Any,
     outs: np.ndarray,
     status: np.ndarray,
 ) -> None:
@@ -344,8 +415,11 @@ def integrate_interval_batch(
     values are computed and discarded); the loop ends when no lane is running. Results equal
     the scalar kernel's to rounding (tests/physics/test_batch.py).
 
-    ``wind`` must not draw from ``wrng`` (it is one array shared by the lanes): use analytic
-    deterministic winds; stochastic or gridded winds run the scalar kernel.
+    ``(prefetch, lane_step)`` is :data:`BATCH_FUSED` (a deterministic arithmetic wind, any
+    integrator) or :data:`BATCH_PREFETCHED` (any wind, an integrator that samples the wind once
+    at the start of a step); :func:`batch_mode` chooses. ``env_rng`` holds the random streams
+    of the environments (rows like ``env_s``): environment ``rows[k]`` draws from
+    ``env_rng[rows[k]]`` in the prefetched mode; the fused mode draws nothing.
     """
     n = rows.shape[0]
     z = np.empty((_N_ROWS, BATCH_LANES))
@@ -389,8 +463,13 @@ def integrate_interval_batch(
         z[_R_SPSI, k] = np.sin(psis[kk])
         z[_R_T0, k] = s[S_WIND_T0]
         z[_R_NF, k] = s[S_STEP]
+        z[_R_U, k] = 0.0
+        z[_R_U + 1, k] = 0.0
+        z[_R_U + 2, k] = 0.0
+    wrng = env_rng[rows[0]]  # the fused mode draws nothing: any stream
     for i in range(n_max):
         fi = float(i)
+        prefetch(z, n, fi, h, wind, wdata, env_rng, rows)
         n_live = 0
         for k in range(BATCH_LANES):  # the vectorised loop
             y = (
@@ -400,9 +479,9 @@ def integrate_interval_batch(
             lim = z[_R_LIM, k]
             live = fi < lim
             t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
-            y1, aux = step(
-                pt, y, t, z[_R_CL, k], z[_R_CD, k], z[_R_CPSI, k], z[_R_SPSI, k],
-                wind, wdata, wrng,
+            y1, aux = lane_step(
+                step, pt, y, t, z[_R_CL, k], z[_R_CD, k], z[_R_CPSI, k], z[_R_SPSI, k],
+                wind, wdata, wrng, z, k,
             )  # fmt: skip
             crash = live and y1[2] <= z_crash
             # every value is loaded unconditionally and chosen by selects (no masked loads)
@@ -470,12 +549,15 @@ def run_decision_batch(
     step: Any,
     wind: Any,
     wdata: Any,
-    wrng: np.ndarray,
+    env_rng: np.ndarray,
+    prefetch: Any,
+    lane_step: Any,
     outs: np.ndarray,
     status: np.ndarray,
 ) -> None:
     """:func:`run_decision` for the environments ``rows`` (at most :data:`BATCH_LANES`) with
-    actions ``acts[rows[k]]``, through :func:`integrate_interval_batch`."""
+    actions ``acts[rows[k]]``, through :func:`integrate_interval_batch` (``env_rng``,
+    ``prefetch`` and ``lane_step`` as there)."""
     n = rows.shape[0]
     cls = np.empty(n)
     cds = np.empty(n)
@@ -488,14 +570,25 @@ def run_decision_batch(
         cds[k] = cd_table[ia]
         psis[k] = psi_table[int(s[S_IPSI])]
     integrate_interval_batch(
-        env_s, rows, p, cls, cds, psis, int(p[P_N_SUB]), step, wind, wdata, wrng, outs, status
-    )
+        env_s, rows, p, cls, cds, psis, int(p[P_N_SUB]), step, wind, wdata, env_rng, prefetch,
+        lane_step, outs, status,
+    )  # fmt: skip
 
 
-#: Wind kinds whose sampler the batch kernel vectorises (pure arithmetic, no random numbers).
-#: Others (``log`` calls the scalar ``log``, ``lognoise`` draws from each environment's stream,
-#: gridded winds gather from tables) run the scalar kernel, chosen outside the hot loop.
-BATCH_WIND_KINDS: tuple[str, ...] = ("constant", "linear")
+def batch_mode(wind_at_start: bool, vectorisable: bool) -> tuple[Any, Any] | None:
+    """The ``(prefetch, lane_step)`` hooks of :func:`integrate_interval_batch`, or None.
+
+    ``vectorisable``: the wind source says its sampler is deterministic arithmetic that can be
+    inlined into the vectorised step (:attr:`kitetow.wind.base.WindSource.vectorisable`).
+    ``wind_at_start``: the integrator samples the wind once per step, at the state it starts
+    from (:data:`kitetow.physics.integrators.WIND_AT_START`). Fused when the wind vectorises,
+    prefetched when the integrator allows it, else None (use the scalar kernel).
+    """
+    if vectorisable:
+        return BATCH_FUSED
+    if wind_at_start:
+        return BATCH_PREFETCHED
+    return None
 
 
 def batch_wind_data(data: tuple[Any, ...]) -> tuple[Any, ...]:

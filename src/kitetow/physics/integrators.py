@@ -253,6 +253,11 @@ ORDER: dict[str, int] = {"semi_implicit_euler": 1, "rk4": 4}
 #: Evaluations of the wind and of :func:`accelerations` per step (the cost unit).
 STAGES: dict[str, int] = {"semi_implicit_euler": 1, "rk4": 4}
 
+#: Whether the scheme samples the wind once per step, at the state the step starts from (then
+#: the batch kernel can sample any wind for all lanes before the step, see
+#: :func:`kitetow.physics.decision.batch_mode`).
+WIND_AT_START: dict[str, bool] = {"semi_implicit_euler": True, "rk4": False}
+
 
 def get_integrator(name: str) -> Callable[..., Any]:
     """The compiled step function registered as ``name``."""

@@ -14,9 +14,11 @@ on where chunks start or end, nor on saving and loading the state in between.
    shared Q table, ``eps`` of the global counter t, which is then incremented) and apply its
    delayed SARSA update (:func:`kitetow.rl.sarsa.act_and_learn`);
 2. the physics of the K decisions, in parallel over the cores (numba ``prange``; each
-   environment touches only its own state and its own random stream). With a wind the SIMD
-   kernel vectorises (:data:`~kitetow.physics.decision.BATCH_WIND_KINDS`) the environments go
-   in fixed chunks of ``BATCH_LANES`` = 16 through
+   environment touches only its own state and its own random stream). When the SIMD kernel
+   takes the wind and the integrator (:func:`~kitetow.physics.decision.batch_mode`: every
+   wind with semi-implicit Euler, arithmetic winds with any scheme) and K >= 16
+   (:data:`BATCH_MIN_ENVS`) the environments go in
+   fixed chunks of ``BATCH_LANES`` = 16 through
    :func:`~kitetow.physics.decision.run_decision_batch` (same equations, several environments
    per instruction; results equal the scalar kernel's to rounding), otherwise one at a time;
 3. for k = 0 .. K-1 in order: reward, observation, and at the end of an episode the terminal
@@ -51,13 +53,14 @@ from kitetow._jit import njit, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
 from kitetow.physics.decision import (
+    BATCH_FUSED,
     BATCH_LANES,
-    BATCH_WIND_KINDS,
     N_ACTIONS,
+    batch_mode,
     run_decision,
     run_decision_batch,
 )
-from kitetow.physics.integrators import get_integrator
+from kitetow.physics.integrators import WIND_AT_START, get_integrator
 from kitetow.physics.layout import (
     CRASHED,
     N_OUT,
@@ -316,6 +319,14 @@ def prefer_passive_wait() -> None:
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
+#: Environments from which the physics goes through the SIMD batch kernel. A chunk of
+#: ``BATCH_LANES`` lanes costs the same however many of them run, about 16 x 31 ns per step
+#: against 70 ns per environment in the scalar kernel (constant wind, one core), and the
+#: scalar rounds use every thread while a single chunk uses one: below one full chunk the
+#: scalar kernel is as fast or faster.
+BATCH_MIN_ENVS = BATCH_LANES
+
+
 # ----------------------------------------------------------------------------- the kernel
 @njit
 def _physics_round_serial(
@@ -330,6 +341,8 @@ def _physics_round_serial(
     wind: Any,
     wdata: Any,
     env_rng: np.ndarray,
+    prefetch: Any,
+    lane_step: Any,
     outs: np.ndarray,
     status: np.ndarray,
 ) -> None:
@@ -354,6 +367,8 @@ def _physics_round(
     wind: Any,
     wdata: Any,
     env_rng: np.ndarray,
+    prefetch: Any,
+    lane_step: Any,
     outs: np.ndarray,
     status: np.ndarray,
 ) -> None:
@@ -378,13 +393,15 @@ def _physics_round_batch(
     wind: Any,
     wdata: Any,
     env_rng: np.ndarray,
+    prefetch: Any,
+    lane_step: Any,
     outs: np.ndarray,
     status: np.ndarray,
 ) -> None:
     """:func:`_physics_round` through the SIMD batch kernel: chunks of ``BATCH_LANES``
-    environments (fixed by K, not by the thread count), in parallel over the chunks.
-
-    Only for winds that draw no random numbers (:data:`BATCH_WIND_KINDS`)."""
+    environments (fixed by K, not by the thread count), in parallel over the chunks, with the
+    wind hooks ``prefetch``, ``lane_step`` of :func:`~kitetow.physics.decision.batch_mode`
+    (the scalar rounds ignore them)."""
     n_env = env_s.shape[0]
     n_chunks = (n_env + BATCH_LANES - 1) // BATCH_LANES
     for c in prange(n_chunks):
@@ -398,8 +415,8 @@ def _physics_round_batch(
                 n += 1
         if n > 0:
             run_decision_batch(
-                env_s, rows[:n], p, cl, cd, psi, acts, step, wind, wdata, env_rng[lo], outs,
-                status,
+                env_s, rows[:n], p, cl, cd, psi, acts, step, wind, wdata, env_rng, prefetch,
+                lane_step, outs, status,
             )  # fmt: skip
 
 
@@ -413,6 +430,8 @@ def _train_chunk(
     wind: Any,
     wdata: Any,
     physics_round: Any,
+    prefetch: Any,
+    lane_step: Any,
     edges: np.ndarray,
     rp: np.ndarray,
     sp: np.ndarray,
@@ -477,7 +496,10 @@ def _train_chunk(
             active[k] = True
             counters[C_DECISIONS] = t + 1
         # 2. physics, in parallel over environments
-        physics_round(env_s, p, cl, cd, psi, acts, active, step, wind, wdata, env_rng, outs, status)
+        physics_round(
+            env_s, p, cl, cd, psi, acts, active, step, wind, wdata, env_rng, prefetch, lane_step,
+            outs, status,
+        )  # fmt: skip
         # 3. rewards, terminal updates, metrics and resets, sequentially in environment order
         for k in range(n_env):
             if not active[k]:
@@ -561,8 +583,10 @@ class Trainer:
         self.wind = wind
         self.phys = pack(config)
         self.step = get_integrator(config.integrator.scheme)
-        # K > 1 with a wind the SIMD kernel vectorises: physics through the batch kernel
-        self.batch_physics = int(config.train.n_envs) > 1 and wind.kind in BATCH_WIND_KINDS
+        # K >= 16 with a wind and an integrator the SIMD kernel takes: through the batch kernel
+        mode = batch_mode(WIND_AT_START[config.integrator.scheme], wind.vectorisable)
+        self.batch_physics = int(config.train.n_envs) >= BATCH_MIN_ENVS and mode is not None
+        self.wind_hooks: tuple[Any, Any] = mode if self.batch_physics and mode else BATCH_FUSED
         if self.batch_physics:
             self.physics_round = _physics_round_batch
         elif int(config.train.n_envs) == 1:
@@ -661,7 +685,8 @@ class Trainer:
         p = self.phys
         n = _train_chunk(
             p.p, p.cl, p.cd, p.psi, self.step, self.wind.kernel, self.wind.data,
-            self.physics_round, self.space.beta_edges, self.rp, self.sp, self.ic, int(state.budget[0]),
+            self.physics_round, self.wind_hooks[0], self.wind_hooks[1], self.space.beta_edges,
+            self.rp, self.sp, self.ic, int(state.budget[0]),
             state.q, state.visits, state.counters, state.agent_rng, state.env_state, state.env_rng,
             state.cur_obs, state.has_prev, state.prev_obs, state.prev_act, state.prev_rew,
             state.ep_return, state.ep_length, state.ep_x0, state.ep_y0,

@@ -54,12 +54,20 @@ def make_wind(cfg: Any) -> WindSource:
     return factory(cfg)
 
 
+#: Kinds whose sampler the SIMD batch kernel fuses into its vectorised step (the sources'
+#: own :attr:`~kitetow.wind.base.WindSource.vectorisable`).
+VECTORISABLE_KINDS: tuple[str, ...] = tuple(
+    c.kind for c in (ConstantWind, LinearWind, LogWind, LogNoiseWind) if c.vectorisable
+)
+
+
 def wind_kinds() -> tuple[str, ...]:
     """Registered wind kinds."""
     return tuple(sorted(_FACTORIES))
 
 
 __all__ = [
+    "VECTORISABLE_KINDS",
     "ConstantWind",
     "LinearWind",
     "LogNoiseWind",

@@ -93,6 +93,7 @@ class ConstantWind(_ArrayWind):
     """Uniform steady wind."""
 
     kind = "constant"
+    vectorisable = True
     _kernel = constant_kernel
 
     def __init__(self, velocity: tuple[float, float, float] = (12.0, 0.0, 0.0)) -> None:
@@ -108,6 +109,7 @@ class LinearWind(_ArrayWind):
     """Linear shear."""
 
     kind = "linear"
+    vectorisable = True
     _kernel = linear_kernel
 
     def __init__(self, v_ground: float = 8.0, shear: float = 0.14) -> None:
@@ -140,6 +142,7 @@ class LogNoiseWind(_ArrayWind):
     """Logarithmic profile plus white Gaussian noise."""
 
     kind = "lognoise"
+    stochastic = True
     _kernel = lognoise_kernel
 
     def __init__(

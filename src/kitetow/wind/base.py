@@ -32,6 +32,13 @@ class WindSource(ABC):
 
     #: Registered name of the kind (the ``kind`` key of the wind configuration).
     kind: str = ""
+    #: The sampler is deterministic arithmetic on its arguments and data (no random numbers,
+    #: no gathers from tables), so the SIMD batch kernel can inline it into its vectorised step
+    #: (:func:`kitetow.physics.decision.batch_mode`); other winds are sampled for the lanes
+    #: before each step.
+    vectorisable: bool = False
+    #: The sampler draws from the environment's random stream ``rng``.
+    stochastic: bool = False
 
     @property
     @abstractmethod
