@@ -89,7 +89,7 @@ def measure_batch(config: Config, wind: WindSource, n_decisions: int, repeats: i
     outs = np.zeros((BATCH_LANES, L.N_OUT))
     status = np.zeros(BATCH_LANES, dtype=np.int64)
     wdata = batch_wind_data(wind.data)
-    mode = batch_mode(WIND_AT_START[config.integrator.scheme], wind.vectorisable)
+    mode = batch_mode(WIND_AT_START[config.integrator.scheme], wind.vectorisable, wind.stochastic)
     assert mode is not None, "this wind and integrator run the scalar kernel"
     args = (pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wdata, env_rng, *mode, rng)
     random_decisions_batch(env, *args, 2, outs, status)

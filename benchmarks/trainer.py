@@ -5,6 +5,8 @@ constant wind) and prints one JSON line:
 
 * ``decisions_per_s``: batch mode over all cores (``train.n_envs`` = ``--n-envs``, default
   ``BATCH_LANES`` = 16 per thread: one SIMD chunk per thread), wall clock, best of the repeats;
+* ``decisions_per_s_gridded`` (and ``paper_scale_hours_gridded``): the same all-core run in
+  a gridded wind of the default Couette flow's shape (a random field, 0.9 GB);
 * ``cpu_decisions_per_s_1thread_batch``: the same batch mode on one thread, per CPU second;
 * ``decisions_per_s_1thread``: the paper's algorithm (one environment) on one thread, from the
   CPU time of that thread (robust to other processes on a shared machine); ``..._wall`` is the
@@ -40,6 +42,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the trainer does (see 
 import numba
 import numpy as np
 
+from _fields import benchmark_field
 from _timing import best_rate, best_rates
 from kitetow._jit import njit
 from kitetow._rng import integer, seed_states
@@ -60,10 +63,12 @@ def _config(n_envs: int) -> Config:
     return Config.model_validate(data)
 
 
-def trainer_rate(n_envs: int, n_threads: int, decisions: int, repeats: int) -> dict[str, float]:
+def trainer_rate(
+    n_envs: int, n_threads: int, decisions: int, repeats: int, wind: Any = None
+) -> dict[str, float]:
     """Best rates over ``repeats`` chunks of ``decisions`` decisions (after a warm-up chunk)."""
     numba.set_num_threads(n_threads)
-    tr = Trainer(_config(n_envs))
+    tr = Trainer(_config(n_envs), wind=wind)
     st = tr.init_state(0)
     tr.run_chunk(st, 10**9, max_decisions=2000)  # compile / load the cache, warm up
 
@@ -165,12 +170,18 @@ def main() -> None:
     one = trainer_rate(1, 1, decisions, repeats)
     allc = trainer_rate(n_envs, n_threads, decisions, repeats)
     batch1 = trainer_rate(BATCH_LANES, 1, decisions, repeats)
+    # a random field of the default Couette flow's shape (32 x 36 points, 21 levels to 50 m,
+    # 600 s of frames every 0.2 s, about 0.9 GB as float32)
+    field = benchmark_field(32, 36, 21, 100 if args.quick else 3000, uniform_z=True)
+    grid = trainer_rate(n_envs, n_threads, decisions, repeats, wind=field)
     phys = physics_rate(decisions, repeats)
     env_sps, env_note = env_rate(2_000 if args.quick else 20_000)
     rate = allc["wall"]
     result = {
         "benchmark": "trainer",
         "decisions_per_s": rate,
+        "decisions_per_s_gridded": grid["wall"],
+        "paper_scale_hours_gridded": PAPER_BUDGET / grid["wall"] / 3600.0,
         "decisions_per_s_1thread": one["thread_cpu"],
         "decisions_per_s_1thread_wall": one["wall"],
         "cpu_decisions_per_s": allc["process_cpu"],

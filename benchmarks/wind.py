@@ -7,7 +7,9 @@ realistic size (64 x 64 horizontal points, the 33 Chebyshev levels of a 64-level
 lie below 52 m, 300 frames, about 520 MB as float32; hold and linear in time), and with a field
 shaped like the Couette default (32 x 36 points, 21 uniform levels to 50 m), on one core. Rates
 are physics steps per CPU second of the process (``time.process_time``), best of the repeats,
-the winds interleaved. Prints one JSON line.
+the winds interleaved. ``steps_per_s_batch_*`` are the SIMD batch kernel's environment-steps
+per CPU second (16 environments, one core; the gridded winds sampled for the lanes before
+each step). Prints one JSON line.
 
 Usage::
 
@@ -32,6 +34,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
+from _fields import benchmark_field
 from _timing import best_rate
 from kitetow._jit import njit
 from kitetow._rng import integer, seed_states
@@ -39,7 +42,7 @@ from kitetow.config import Config
 from kitetow.physics import get_integrator, pack, reset_state, run_decision
 from kitetow.physics.layout import N_OUT, N_STATE, O_N_STEPS, RUNNING
 from kitetow.wind import ConstantWind
-from kitetow.wind.gridded import GriddedWind
+from physics import measure_batch
 
 
 @njit
@@ -72,23 +75,6 @@ def drive(
             x0 += 37.0  # start the next episode elsewhere in the box
             reset_state(s, p, x0, 0.0, theta0, 0.0, i_alpha0, i_psi0, 0.0)
     return total
-
-
-def benchmark_field(
-    nx: int, ny: int, nz_channel: int, n_frames: int, seed: int = 0, uniform_z: bool = False
-) -> GriddedWind:
-    """A random field: log-like mean profile plus unit-variance noise, Chebyshev z levels (or,
-    with ``uniform_z``, ``nz_channel`` uniform levels from the ground to 50 m)."""
-    rng = np.random.default_rng(seed)
-    zc = 50.0 * (1.0 - np.cos(np.pi * (np.arange(nz_channel) + 0.5) / nz_channel))  # Gauss points
-    z = np.linspace(0.0, 50.0, nz_channel) if uniform_z else zc[zc <= 52.0]
-    lx, ly = 2 * math.pi * 50.0, math.pi * 50.0
-    frames = np.empty((n_frames, z.size, ny, nx, 3), dtype=np.float32)
-    mean = (15.0 * np.log1p(z / 0.01) / np.log1p(50.0 / 0.01)).astype(np.float32)
-    for k in range(n_frames):
-        frames[k] = rng.standard_normal((z.size, ny, nx, 3), dtype=np.float32)
-        frames[k, :, :, :, 0] += mean[:, None, None]
-    return GriddedWind(frames, z, x0=0.0, dx=lx / nx, y0=-ly / 2, dy=ly / ny, dt_frame=0.2)
 
 
 def steps_per_second(wind: Any, n_decisions: int, repeats: int) -> float:
@@ -168,6 +154,14 @@ def main(argv: list[str] | None = None) -> int:
         for k, w in winds.items():
             rates[k].append(steps_per_second(w, n_dec, repeats))
     best = {k: max(v) for k, v in rates.items()}
+    # the SIMD batch kernel, 16 environments on one core: constant wind fused into the step,
+    # gridded winds sampled for the lanes before each step
+    cfg = Config()
+    batch: dict[str, list[float]] = {k: [] for k in ("const", "gridded", "gridded_uniform_z")}
+    for _ in range(2):
+        for k in batch:
+            batch[k].append(measure_batch(cfg, winds[k], n_dec, repeats))
+    best_b = {k: max(v) for k, v in batch.items()}
     result = {
         "benchmark": "wind",
         "grid_tzyx": [grid[3], int(wind.z.size), grid[1], grid[0]],
@@ -180,6 +174,15 @@ def main(argv: list[str] | None = None) -> int:
         "cost_ratio_uniform_z_vs_const": round(best["const"] / best["gridded_uniform_z"], 3),
         "ns_per_step_const": round(1e9 / best["const"], 1),
         "ns_per_step_gridded": round(1e9 / best["gridded"], 1),
+        "steps_per_s_batch_const": round(best_b["const"]),
+        "steps_per_s_batch_gridded": round(best_b["gridded"]),
+        "steps_per_s_batch_gridded_uniform_z": round(best_b["gridded_uniform_z"]),
+        "cost_ratio_batch_gridded_vs_const": round(best_b["const"] / best_b["gridded"], 3),
+        "cost_ratio_batch_uniform_z_vs_const": round(
+            best_b["const"] / best_b["gridded_uniform_z"], 3
+        ),
+        "ns_per_step_batch_const": round(1e9 / best_b["const"], 1),
+        "ns_per_step_batch_gridded": round(1e9 / best_b["gridded"], 1),
         "resident_wind_bytes": wind.resident_bytes,
         "generation_s_per_sim_s": None if args.no_generation else couette_generation(),
         "synthetic_generation_s": None if args.no_generation else synthetic_generation(args.quick),

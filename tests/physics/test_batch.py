@@ -12,6 +12,7 @@ from kitetow.physics.decision import (
     BATCH_FUSED,
     BATCH_LANES,
     BATCH_PREFETCHED,
+    BATCH_PREFETCHED_STOCHASTIC,
     batch_mode,
     batch_wind_data,
     run_decision_batch,
@@ -69,8 +70,10 @@ def test_batch_equals_scalar(scheme: str, wind: object, n_env: int) -> None:
     cfg = config_with(episode={"duration": 6.0})
     pa = pack(cfg)
     step = get_integrator(scheme)
-    mode = batch_mode(WIND_AT_START[scheme], wind.vectorisable)  # type: ignore[attr-defined]
-    assert mode == (BATCH_FUSED if wind.vectorisable else BATCH_PREFETCHED)  # type: ignore[attr-defined]
+    vec, sto = wind.vectorisable, wind.stochastic  # type: ignore[attr-defined]
+    mode = batch_mode(WIND_AT_START[scheme], vec, sto)
+    prefetched = BATCH_PREFETCHED_STOCHASTIC if sto else BATCH_PREFETCHED
+    assert mode == (BATCH_FUSED if vec else prefetched)
     rng = np.random.default_rng(7)
     env = _start(pa, rng, BATCH_LANES)
     env_rng = seed_states(0, BATCH_LANES)

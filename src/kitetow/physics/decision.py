@@ -341,10 +341,26 @@ def _prefetch_wind(
     z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
     rows: np.ndarray,
 ) -> None:  # fmt: skip
-    """Prefetched mode: the wind at the kite of every lane still running, into ``z[_R_U:]``.
+    """Prefetched mode, deterministic wind: the wind at the kite of every lane still running,
+    into ``z[_R_U:]`` (the sampler gets a stream it does not use)."""
+    wrng = env_rng[rows[0]]
+    for k in range(n):
+        if fi < z[_R_LIM, k]:
+            t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
+            u, v, w = wind(wdata, wrng, t, z[0, k], z[1, k], z[2, k])
+            z[_R_U, k] = u
+            z[_R_U + 1, k] = v
+            z[_R_U + 2, k] = w
 
-    A lane samples (and draws from its stream ``env_rng[rows[k]]``) only while it runs, as
-    the scalar kernel does: one sample per step taken."""
+
+@njit_inline
+def _prefetch_wind_stochastic(
+    z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
+    rows: np.ndarray,
+) -> None:  # fmt: skip
+    """Prefetched mode, stochastic wind: as :func:`_prefetch_wind`, each lane drawing from its
+    own stream ``env_rng[rows[k]]``, only while it runs, as the scalar kernel does (one sample
+    per step taken)."""
     for k in range(n):
         if fi < z[_R_LIM, k]:
             t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
@@ -382,8 +398,10 @@ def _lane_step_prefetched(
 
 #: ``(prefetch, lane_step)`` hooks of the fused mode.
 BATCH_FUSED = (_prefetch_none, _lane_step_fused)
-#: ``(prefetch, lane_step)`` hooks of the prefetched mode.
+#: ``(prefetch, lane_step)`` hooks of the prefetched mode (deterministic winds).
 BATCH_PREFETCHED = (_prefetch_wind, _lane_step_prefetched)
+#: ``(prefetch, lane_step)`` hooks of the prefetched mode (winds that draw random numbers).
+BATCH_PREFETCHED_STOCHASTIC = (_prefetch_wind_stochastic, _lane_step_prefetched)
 
 
 @njit
@@ -575,19 +593,20 @@ def run_decision_batch(
     )  # fmt: skip
 
 
-def batch_mode(wind_at_start: bool, vectorisable: bool) -> tuple[Any, Any] | None:
+def batch_mode(wind_at_start: bool, vectorisable: bool, stochastic: bool) -> tuple[Any, Any] | None:
     """The ``(prefetch, lane_step)`` hooks of :func:`integrate_interval_batch`, or None.
 
-    ``vectorisable``: the wind source says its sampler is deterministic arithmetic that can be
-    inlined into the vectorised step (:attr:`kitetow.wind.base.WindSource.vectorisable`).
-    ``wind_at_start``: the integrator samples the wind once per step, at the state it starts
-    from (:data:`kitetow.physics.integrators.WIND_AT_START`). Fused when the wind vectorises,
-    prefetched when the integrator allows it, else None (use the scalar kernel).
+    What the wind source says of itself (:class:`kitetow.wind.base.WindSource`):
+    ``vectorisable``, its sampler is deterministic arithmetic that can be inlined into the
+    vectorised step; ``stochastic``, it draws from the environment's random stream. What the
+    integrator says (:data:`kitetow.physics.integrators.WIND_AT_START`): ``wind_at_start``, it
+    samples the wind once per step, at the state it starts from. Fused when the wind
+    vectorises, prefetched when the integrator allows it, else None (the scalar kernel).
     """
-    if vectorisable:
+    if vectorisable and not stochastic:
         return BATCH_FUSED
     if wind_at_start:
-        return BATCH_PREFETCHED
+        return BATCH_PREFETCHED_STOCHASTIC if stochastic else BATCH_PREFETCHED
     return None
 
 

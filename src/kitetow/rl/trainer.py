@@ -584,7 +584,9 @@ class Trainer:
         self.phys = pack(config)
         self.step = get_integrator(config.integrator.scheme)
         # K >= 16 with a wind and an integrator the SIMD kernel takes: through the batch kernel
-        mode = batch_mode(WIND_AT_START[config.integrator.scheme], wind.vectorisable)
+        mode = batch_mode(
+            WIND_AT_START[config.integrator.scheme], wind.vectorisable, wind.stochastic
+        )
         self.batch_physics = int(config.train.n_envs) >= BATCH_MIN_ENVS and mode is not None
         self.wind_hooks: tuple[Any, Any] = mode if self.batch_physics and mode else BATCH_FUSED
         if self.batch_physics:
