@@ -2,8 +2,9 @@
 
 It is also the only module that touches numba internals, each behind one documented function
 with a safe fallback: :func:`_stable_identity` (a dispatcher UUID fixed by name, for the cache),
-:func:`_package_locator` (cache files named by their path inside the package) and
-:func:`fast_entry` (a compiled overload's entry point, skipping the dispatch).
+:func:`_package_locator` (cache files named by their path inside the package),
+:func:`_fixed_tuple` (an array's values as a tuple) and :func:`fast_entry` (a compiled
+overload's entry point, skipping the dispatch).
 
 ``fastmath`` is off (strict IEEE arithmetic): ``nnan``/``ninf`` would let LLVM delete the NaN
 checks that turn a numerical blow-up into a status code, ``reassoc`` would make results depend
@@ -196,6 +197,28 @@ def fast_entry(fn: Callable[..., Any], args: tuple[Any, ...]) -> Callable[..., A
     except (AttributeError, KeyError, TypeError):
         return fn
     return entry if callable(entry) else fn
+
+
+def _fixed_tuple_py(array: Any, length: int) -> Any:
+    return tuple(array[:length])
+
+
+def _fixed_tuple() -> Any:
+    """``fixed_tuple(array, length)``: the first ``length`` values of the 1-D ``array`` as a
+    tuple (``length`` a compile-time constant, e.g. a module-level int; no bounds check).
+
+    numba's ``numba.np.unsafe.ndarray.to_fixed_tuple`` (internal) in compiled code; a plain
+    tuple under ``NUMBA_DISABLE_JIT`` or if numba no longer has it."""
+    if getattr(numba.config, "DISABLE_JIT", False):
+        return _fixed_tuple_py
+    try:
+        from numba.np.unsafe.ndarray import to_fixed_tuple
+    except ImportError:
+        return _fixed_tuple_py
+    return to_fixed_tuple
+
+
+fixed_tuple = _fixed_tuple()
 
 
 def njit(func: F) -> F:

@@ -11,9 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from kitetow._jit import njit, njit_inline
+from kitetow._jit import fixed_tuple, njit, njit_inline
 from kitetow.physics.layout import (
     CRASHED,
+    N_PARAM,
     NONFINITE,
     O_BETA,
     O_DX,
@@ -137,10 +138,7 @@ def store(s: np.ndarray, y: Any, aux: Any, n_step: int, h: float) -> None:
 def param_tuple(p: np.ndarray) -> Any:
     """The parameter vector as a tuple (register values in the batch kernel: no loads that
     could alias its scratch stores, so nothing blocks vectorisation)."""
-    return (
-        p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8],
-        p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17],
-    )  # fmt: skip
+    return fixed_tuple(p, N_PARAM)
 
 
 @njit
