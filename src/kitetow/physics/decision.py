@@ -369,29 +369,32 @@ def _prefetch_wind_stochastic(
 
 
 @njit_inline
-def _scratch_wind(
-    k: int, z: np.ndarray, t: float, x: float, y: float, zk: float
+def _given_wind(
+    u: tuple[float, float, float], rng: np.ndarray, t: float, x: float, y: float, z: float
 ) -> tuple[float, float, float]:
-    """A wind "sampler" that returns lane ``k``'s prefetched wind (data = lane, rng = scratch)."""
-    return z[_R_U, k], z[_R_U + 1, k], z[_R_U + 2, k]
+    """A wind "sampler" whose data is the wind itself (the lane's prefetched sample)."""
+    return u
 
 
 @njit_inline
 def _lane_step_fused(
     step: Any, pt: Any, y: Any, t: float, cl: float, cd: float, cpsi: float, spsi: float,
-    wind: Any, wdata: Any, wrng: np.ndarray, z: np.ndarray, k: int,
+    wind: Any, wdata: Any, wrng: np.ndarray, u: tuple[float, float, float],
 ) -> Any:  # fmt: skip
-    """Fused mode: the step with the wind sampler itself."""
+    """Fused mode: the step with the wind sampler itself (``u`` unused)."""
     return step(pt, y, t, cl, cd, cpsi, spsi, wind, wdata, wrng)
 
 
 @njit_inline
 def _lane_step_prefetched(
     step: Any, pt: Any, y: Any, t: float, cl: float, cd: float, cpsi: float, spsi: float,
-    wind: Any, wdata: Any, wrng: np.ndarray, z: np.ndarray, k: int,
+    wind: Any, wdata: Any, wrng: np.ndarray, u: tuple[float, float, float],
 ) -> Any:  # fmt: skip
-    """Prefetched mode: the step with lane ``k``'s wind read from the scratch."""
-    return step(pt, y, t, cl, cd, cpsi, spsi, _scratch_wind, k, z)
+    """Prefetched mode: the step with the lane's prefetched wind ``u``.
+
+    The hooks take the wind as three floats, not the scratch array: an array argument inside
+    the vectorised loop cost the fused mode about 60 % (measured)."""
+    return step(pt, y, t, cl, cd, cpsi, spsi, _given_wind, u, wrng)
 
 
 #: ``(prefetch, lane_step)`` hooks of the fused mode.
@@ -495,9 +498,10 @@ def integrate_interval_batch(
             lim = z[_R_LIM, k]
             live = fi < lim
             t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
+            u = (z[_R_U, k], z[_R_U + 1, k], z[_R_U + 2, k])  # prefetched wind (if any)
             y1, aux = lane_step(
                 step, pt, y, t, z[_R_CL, k], z[_R_CD, k], z[_R_CPSI, k], z[_R_SPSI, k],
-                wind, wdata, wrng, z, k,
+                wind, wdata, wrng, u,
             )  # fmt: skip
             crash = live and y1[2] <= z_crash
             # every value is loaded unconditionally and chosen by selects (no masked loads)
