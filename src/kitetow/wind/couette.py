@@ -245,7 +245,7 @@ PRESETS: dict[str, CouetteParams] = {
     ),
     # Re_tau about 116, marginally resolved DNS; 600 s of flow (3000 frames) in about 30 min.
     # Output 32 x 36 x 25 (9.8 m x 4.4 m x 2.5 m, band-limited): the 0-50 m levels of the
-    # 3000 frames hold 0.92 GB in the sampler (issue target <= 1 GB; docs/wind-couette.md).
+    # 3000 frames hold 0.92 GB in the sampler (target <= 1 GB; docs/wind-couette.md).
     "default": CouetteParams(out_nx=32, out_ny=36, out_nz=25),
 }
 
