@@ -16,9 +16,10 @@ from pathlib import Path
 from typing import Any
 
 import tomli_w
-from pydantic import Field, ValidationError, ValidationInfo, field_validator
+from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
-from kitetow.config.base import ConfigError, StrictModel, format_validation_error
+from kitetow.config.base import KEY_ERROR, ConfigError, StrictModel, format_validation_error
 from kitetow.config.physics import (
     AeroConfig,
     AtmosphereConfig,
@@ -108,6 +109,45 @@ class Config(StrictModel):
         tether = info.data.get("tether")  # absent if the tether section is invalid
         return wind if tether is None else resolve_z_max(wind, tether.length)
 
+    @model_validator(mode="after")
+    def _sections_agree(self) -> Config:
+        """Rules that span sections, checked here so that a file valid for ``kitetow config
+        check`` is valid for every command that runs it."""
+        dt, interval = self.integrator.dt, self.control.decision_interval
+        n = interval / dt
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):  # the rule of physics.params.steps_per
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: not a whole number of physics steps (integrator.dt = {dt} s); "
+                "expected a multiple of integrator.dt",
+                {"key": "control.decision_interval", "value": interval, "dt": dt},
+            )
+        for key, value, grid in (
+            ("initial.alpha0_deg", self.initial.alpha0_deg, self.aero.alpha_deg),
+            ("initial.psi0_deg", self.initial.psi0_deg, self.control.psi_deg),
+        ):
+            if value != "random" and not any(abs(g - float(value)) < 1e-9 for g in grid):
+                raise PydanticCustomError(
+                    KEY_ERROR,
+                    "{key} = {value}: not a value of the grid {grid} [deg]; expected one of "
+                    "them or 'random'",
+                    {"key": key, "value": value, "grid": [round(g, 9) for g in grid]},
+                )
+        return self
+
+    def with_absolute_paths(self, base: str | Path | None = None) -> Config:
+        """A copy whose relative file names (:data:`PATH_KEYS`) are made absolute against
+        ``base`` (default: the working directory); ``self`` if there are none."""
+        root = Path.cwd() if base is None else Path(base)
+        data = self.model_dump(mode="python")
+        changed = False
+        for section, key in PATH_KEYS:
+            value = data[section].get(key)
+            if value is not None and not Path(value).expanduser().is_absolute():
+                data[section][key] = root / Path(value).expanduser()
+                changed = True
+        return parse_config(data) if changed else self
+
     def replace(self, **sections: Any) -> Config:
         """A copy with some sections replaced (validated again).
 
@@ -127,21 +167,48 @@ def parse_config(data: dict[str, Any], source: str | Path | None = None) -> Conf
     try:
         return Config.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(format_validation_error(err, source)) from None
+        raise ConfigError(format_validation_error(err, source, data)) from None
 
 
-def load_config(path: str | Path) -> Config:
-    """Load and validate a TOML configuration file."""
+def load_config(path: str | Path, *, resolve_paths: bool = False) -> Config:
+    """Load and validate a TOML configuration file.
+
+    With ``resolve_paths``, a relative file name in the file (``wind.path``,
+    ``sarsa.q_init_path``) is taken relative to the directory of ``path`` and returned absolute,
+    so that the configuration means the same from any working directory and can be stored
+    elsewhere (the command line always does this). Without it the names are kept as written.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"{path}: not a UTF-8 text file (byte {err.start}: {err.reason}); expected a TOML "
+            "configuration"
+        ) from None
     except OSError as err:
         raise ConfigError(f"{path}: cannot read configuration file ({err.strerror})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    if resolve_paths:
+        data = _resolve_paths(data, path.resolve().parent)
     return parse_config(data, source=path)
+
+
+#: Keys whose values are file names (relative names are relative to the configuration file).
+PATH_KEYS: tuple[tuple[str, str], ...] = (("wind", "path"), ("sarsa", "q_init_path"))
+
+
+def _resolve_paths(data: dict[str, Any], base: Path) -> dict[str, Any]:
+    out = dict(data)
+    for section, key in PATH_KEYS:
+        sec = out.get(section)
+        if isinstance(sec, dict) and isinstance(sec.get(key), str) and sec[key]:
+            value = Path(sec[key]).expanduser()
+            out[section] = {**sec, key: str(value if value.is_absolute() else base / value)}
+    return out
 
 
 def _to_toml_data(obj: Any) -> Any:
