@@ -48,6 +48,7 @@ with the computed capacity).
 from __future__ import annotations
 
 import math
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -116,15 +117,23 @@ def load_q(
     option such as ``--policy`` (shown as ``--policy 'FILE'``).
     """
     path = Path(path)
-    if path.suffix == ".npy":
-        q = np.load(path, allow_pickle=False)
-    elif path.suffix == ".npz":
-        with np.load(path, allow_pickle=False) as z:
-            q = z["q"]
-    else:
-        q = np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None, ndmin=2)
-    q = np.asarray(q, dtype=np.float64)
     where = f"{source} {str(path)!r}" if source.startswith("-") else f"{source} = {str(path)!r}"
+    try:
+        if path.suffix == ".npy":
+            q = np.load(path, allow_pickle=False)
+        elif path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                q = z["q"]
+        else:
+            q = np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None, ndmin=2)
+        q = np.asarray(q, dtype=np.float64)
+    except KeyError:
+        raise ValueError(f"{where}: no array 'q' in the .npz file; expected a Q table") from None
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile) as err:
+        reason = getattr(err, "strerror", None) or str(err) or type(err).__name__
+        raise ValueError(
+            f"{where}: cannot be read as a Q table ({reason}); expected .npy, .npz with 'q', or CSV"
+        ) from None
     if q.shape != (n_states, n_actions):
         raise ValueError(
             f"{where}: Q table has shape {q.shape}, expected ({n_states}, {n_actions})"

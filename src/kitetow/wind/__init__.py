@@ -28,6 +28,12 @@ def register_wind(kind: str, factory: Callable[[Any], WindSource]) -> None:
 def _gridded_factory(cfg: Any) -> WindSource:
     # Imported on first use: reading netCDF pulls in xarray and h5netcdf.
     gridded = importlib.import_module("kitetow.wind.gridded")
+    if not cfg.path.is_file():
+        what = "is a directory" if cfg.path.is_dir() else "no such file"
+        raise gridded.GriddedWindError(
+            f"wind.path = '{cfg.path}': {what}; expected a gridded wind file (netCDF-4, see "
+            "docs/wind.md)"
+        )
     source: WindSource = gridded.GriddedWind.from_config(cfg)
     return source
 
@@ -54,6 +60,16 @@ def make_wind(cfg: Any) -> WindSource:
     return factory(cfg)
 
 
+def check_wind(cfg: Any) -> None:
+    """Make the checks that building the source of ``cfg`` makes, without generating a field:
+    a gridded file is read and validated; a synthetic field needs its optional extra (it is
+    generated, or found in the cache, when a run starts)."""
+    if cfg.kind == "synthetic":
+        importlib.import_module("kitetow.wind.synthetic")._hipersim()
+        return
+    make_wind(cfg)
+
+
 def wind_kinds() -> tuple[str, ...]:
     """Registered wind kinds."""
     return tuple(sorted(_FACTORIES))
@@ -65,6 +81,7 @@ __all__ = [
     "LogNoiseWind",
     "LogWind",
     "WindSource",
+    "check_wind",
     "make_wind",
     "register_wind",
     "wind_kinds",

@@ -873,7 +873,7 @@ def validate_dataset(ds: xr.Dataset, where: str) -> dict[str, Any]:
                 raise GriddedWindError(
                     f"{where}: coordinate '{name}': units = {ds[name].attrs['units']!r}, expected {_COORD_UNITS[name]!r}"
                 )
-    if ds.sizes["time"] < 1 or ds.sizes["y"] < 1 or ds.sizes["x"] < 1:
+    if any(ds.sizes[d] < 1 for d in DIMS):
         raise GriddedWindError(f"{where}: variable 'u': empty dimension in {dict(ds.sizes)}")
     coords: dict[str, NDArray[np.float64]] = {}
     for name in DIMS:

@@ -248,6 +248,11 @@ def _same_hash(path: Path, key: dict[str, Any]) -> bool:
         return False
 
 
+def holds_field(path: str | Path, params: SyntheticParams | str | Mapping[str, Any]) -> bool:
+    """True if the file ``path`` holds the field of ``params`` (same parameter hash)."""
+    return _same_hash(Path(path), cache_key(as_params(params)))
+
+
 def params_from_flow(flow: str | Path | xr.Dataset, **overrides: Any) -> SyntheticParams:
     """Parameters whose mean and rms profiles match a computed flow (e.g. a Couette run).
 
