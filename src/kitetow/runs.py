@@ -33,12 +33,15 @@ import os
 import platform
 import re
 import shlex
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+import tomllib
+import zipfile
+from collections.abc import Collection, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import metadata
@@ -49,7 +52,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow.config import Config, dump_config, load_config
+from kitetow.config import Config, dump_config, load_config, parse_config
 from kitetow.rl.episode import empty_metrics
 from kitetow.rl.trainer import Trainer, TrainerState, atomic_savez, concat_metrics, fsync_dir
 
@@ -67,6 +70,11 @@ FAULT_ENV = "KITETOW_FAULT_INJECT"
 
 class RunError(RuntimeError):
     """A run directory is missing, incomplete or inconsistent. The message names the path."""
+
+
+class OutputError(ValueError):
+    """An output path cannot be used: it is a file, it cannot be created, or it holds files
+    that would be replaced. The message names the option, the path and what was expected."""
 
 
 @dataclass(frozen=True)
@@ -139,6 +147,103 @@ def _read_json(path: Path) -> dict[str, Any]:
     return data
 
 
+# ----------------------------------------------------------------------------- outputs
+def _listing(names: Collection[str], n: int = 3) -> str:
+    shown = sorted(names)[:n]
+    more = len(names) - len(shown)
+    return ", ".join(shown) + (f" and {more} more" if more > 0 else "")
+
+
+def _check_creatable(path: Path, option: str) -> None:
+    """``OutputError`` unless the nearest existing ancestor of ``path`` is a writable directory."""
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"{option} {path}: cannot be created, {parent} is a file")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {path}: cannot be created, {parent} is not writable")
+
+
+def check_output_dir(
+    path: str | Path,
+    option: str = "--out",
+    *,
+    own: Collection[str] = (),
+    overwrite: bool = False,
+) -> Path:
+    """Check, before any work, that the directory ``path`` can receive a command's outputs.
+
+    ``path`` may be missing (it is created later, with its parents) or an empty directory. A
+    directory that holds other entries is refused, and one that holds some of the command's
+    own outputs ``own`` (names of files or folders) is refused too unless ``overwrite`` is
+    given: then those outputs are replaced and the other entries are left alone. Raises
+    :class:`OutputError` naming ``option`` and ``path``.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{option} {path}: is a file; expected a directory (new or empty)")
+    if not path.exists():
+        _check_creatable(path, option)
+        return path
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {path}: directory is not writable")
+    entries = {p.name for p in path.iterdir()}
+    if not entries or overwrite:
+        return path
+    clash = entries & set(own)
+    if clash:
+        raise OutputError(
+            f"{option} {path}: holds outputs of an earlier run ({_listing(clash)}); give "
+            "--overwrite to replace them, or another directory"
+        )
+    raise OutputError(
+        f"{option} {path}: directory is not empty ({_listing(entries)}); expected a new or "
+        "empty directory (--overwrite writes into it anyway)"
+    )
+
+
+def check_output_file(path: str | Path, option: str = "--out", *, overwrite: bool = False) -> Path:
+    """Check, before any work, that the file ``path`` can be written: not a directory, its
+    folder can be made, and not an existing file unless ``overwrite``. Raises
+    :class:`OutputError` naming ``option`` and ``path``."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{option} {path}: is a directory; expected a file name")
+    if path.exists():
+        if not overwrite:
+            raise OutputError(
+                f"{option} {path}: file exists; give --overwrite to replace it, or another name"
+            )
+        if not os.access(path, os.W_OK):
+            raise OutputError(f"{option} {path}: file is not writable")
+        return path
+    _check_creatable(path, option)
+    return path
+
+
+@contextmanager
+def created_dir(path: str | Path) -> Iterator[Path]:
+    """Make ``path`` (with its parents) for the outputs of a command; if the block fails with
+    an exception, remove what was made here (nothing is left of a failed command). A
+    directory that existed before is kept, whatever happens."""
+    path = Path(path)
+    top: Path | None = None
+    probe = path
+    while not probe.exists():
+        top = probe
+        if probe == probe.parent:
+            break
+        probe = probe.parent
+    path.mkdir(parents=True, exist_ok=True)
+    try:
+        yield path
+    except Exception:
+        if top is not None:
+            shutil.rmtree(top, ignore_errors=True)
+        raise
+
+
 # ----------------------------------------------------------------------------- run directory
 def default_run_dir(config_path: Path | None) -> Path:
     """``runs/<config stem>-<UTC time>`` under the current directory."""
@@ -147,15 +252,55 @@ def default_run_dir(config_path: Path | None) -> Path:
     return Path("runs") / f"{stem}-{stamp}"
 
 
-def create_run(config: Config, out: Path, command: list[str] | None = None) -> Path:
-    """Make the run directory ``out`` with the resolved config and the metadata.
+def check_run_dir(out: str | Path, option: str = "--out") -> Path:
+    """Check that ``out`` can become a new run directory: missing or empty.
 
-    Raises :class:`RunError` if ``out`` already holds a run (use :func:`train_run` with
-    ``resume=True`` to continue it).
+    Raises :class:`RunError` if it already holds a run (continue it with ``--resume``) and
+    :class:`OutputError` if it is a file, cannot be created or holds other files.
     """
     out = Path(out)
     if (out / CONFIG_FILE).exists() or (out / CHECKPOINT_FILE).exists():
         raise RunError(f"{out}: already holds a run; continue it with: {resume_hint(out)}")
+    return check_output_dir(out, option)
+
+
+def check_run_inputs(config: Config, wind: Any = None) -> Trainer:
+    """Every check a training run makes before its first decision, without writing anything:
+    the wind source is built (a gridded file is read and validated), the trainer is set up and
+    its initial state made (``sarsa.q_init_path`` is read). Returns the trainer, set up with
+    the configuration as :func:`create_run` stores it (pass it to :func:`train_run`)."""
+    stored = parse_config(tomllib.loads(dump_config(config.with_absolute_paths())))
+    trainer = Trainer(stored, wind)
+    trainer.init_state(config.seed)
+    return trainer
+
+
+def check_config(config: Config) -> None:
+    """The checks of :func:`check_run_inputs` for ``kitetow config check``: the same, except
+    that a synthetic field is not generated (only its optional extra is required)."""
+    from kitetow.wind import check_wind
+
+    wind = None
+    if config.wind.kind == "synthetic":
+        from kitetow.wind import ConstantWind
+
+        check_wind(config.wind)
+        wind = ConstantWind((0.0, 0.0, 0.0))  # stands in for the field made when a run starts
+    check_run_inputs(config, wind)
+
+
+def create_run(config: Config, out: Path, command: list[str] | None = None) -> Path:
+    """Make the run directory ``out`` with the resolved config and the metadata.
+
+    Relative file names in ``config`` are stored absolute (against the working directory), so
+    that the run can be resumed and analysed from anywhere.
+
+    Raises :class:`RunError` if ``out`` already holds a run (use :func:`train_run` with
+    ``resume=True`` to continue it) and :class:`OutputError` if ``out`` holds other files.
+    """
+    out = Path(out)
+    check_run_dir(out, "run directory")
+    config = config.with_absolute_paths()
     (out / METRICS_DIR).mkdir(parents=True, exist_ok=True)
     dump_config(config, out / CONFIG_FILE)
     meta = {
@@ -172,6 +317,24 @@ def create_run(config: Config, out: Path, command: list[str] | None = None) -> P
     _write_json(out / META_FILE, meta)
     fsync_dir(out)
     return out
+
+
+def discard_unstarted_run(run_dir: str | Path, *, keep_dir: bool = False) -> bool:
+    """Remove a run directory that has no checkpoint yet (a run that failed at its start can
+    neither be continued nor made again in the same place); with ``keep_dir`` only its
+    contents. Returns True if something was removed; a run with a checkpoint is kept."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir() or (run_dir / CHECKPOINT_FILE).exists():
+        return False
+    if not keep_dir:
+        shutil.rmtree(run_dir, ignore_errors=True)
+        return True
+    for p in run_dir.iterdir():
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+    return True
 
 
 def _parts(run_dir: Path) -> list[tuple[int, Path]]:
@@ -193,7 +356,7 @@ def load_metrics(run_dir: str | Path) -> dict[str, NDArray[Any]]:
     """
     parts = []
     for _, p in _parts(Path(run_dir)):
-        with np.load(p, allow_pickle=False) as z:
+        with _reading(p, "a metrics part"), np.load(p, allow_pickle=False) as z:
             parts.append({k: z[k] for k in z.files})
     return concat_metrics(parts) if parts else empty_metrics()
 
@@ -202,12 +365,25 @@ def load_q_table(run_dir: str | Path) -> tuple[NDArray[np.float64], NDArray[np.i
     """(Q, visits) of a finished run, or of its last checkpoint when it is not finished."""
     run_dir = Path(run_dir)
     if (run_dir / "q_table.npz").exists():
-        with np.load(run_dir / "q_table.npz", allow_pickle=False) as z:
+        path = run_dir / "q_table.npz"
+        with _reading(path, "a Q table (arrays q, visits)"), np.load(path, allow_pickle=False) as z:
             return z["q"].copy(), z["visits"].copy()
     if (run_dir / CHECKPOINT_FILE).exists():
-        st = TrainerState.load(run_dir / CHECKPOINT_FILE)
+        with _reading(run_dir / CHECKPOINT_FILE, "a trainer checkpoint"):
+            st = TrainerState.load(run_dir / CHECKPOINT_FILE)
         return st.q, st.visits
     raise RunError(f"{run_dir}: no q_table.npz and no {CHECKPOINT_FILE}")
+
+
+@contextmanager
+def _reading(path: Path, what: str) -> Iterator[None]:
+    """Turn the errors of reading a damaged ``.npz`` (truncated, empty, not a zip, a key
+    missing) into one :class:`RunError` naming the file and what it should hold."""
+    try:
+        yield
+    except (zipfile.BadZipFile, EOFError, KeyError, ValueError, OSError) as err:
+        detail = f"missing {err}" if isinstance(err, KeyError) else str(err) or type(err).__name__
+        raise RunError(f"{path}: damaged or not {what} ({detail})") from None
 
 
 def load_run_config(run_dir: str | Path) -> Config:
@@ -321,10 +497,11 @@ def _save_checkpoint(run_dir: Path, state: TrainerState, n_parts: int, wall: flo
 
 def _load_checkpoint(run_dir: Path) -> tuple[TrainerState, int, float]:
     path = run_dir / CHECKPOINT_FILE
-    state = TrainerState.load(path)
-    with np.load(path, allow_pickle=False) as z:
-        n_parts = int(z["run_n_parts"]) if "run_n_parts" in z.files else 0
-        wall = float(z["run_wall_time"]) if "run_wall_time" in z.files else 0.0
+    with _reading(path, "a trainer checkpoint"):
+        state = TrainerState.load(path)
+        with np.load(path, allow_pickle=False) as z:
+            n_parts = int(z["run_n_parts"]) if "run_n_parts" in z.files else 0
+            wall = float(z["run_wall_time"]) if "run_wall_time" in z.files else 0.0
     return state, n_parts, wall
 
 
@@ -386,7 +563,14 @@ def train_run(
         if not resume:
             raise RunError(f"{run_dir}: has a checkpoint; continue it with: {how}")
         state, n_parts, wall_before = _load_checkpoint(run_dir)
-        trainer.check_state(state)
+        try:
+            trainer.check_state(state)
+        except ValueError as err:
+            raise RunError(
+                f"{run_dir / CONFIG_FILE}: does not match {run_dir / CHECKPOINT_FILE} ({err}); "
+                "a run continues with the configuration it started with: restore that file, "
+                "or start a new run"
+            ) from None
         for idx, p in _parts(run_dir):
             if idx >= n_parts:
                 p.unlink()  # episodes after the checkpoint: they are run again
