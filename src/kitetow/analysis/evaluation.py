@@ -28,6 +28,7 @@ protocol and configuration (so an interrupted pipeline continues where it stoppe
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,6 +97,24 @@ class EvalSettings:
     protocol: Protocol = "random"
     every: int = 2
     switch_time: float = 100.0
+
+    def __post_init__(self) -> None:
+        """``ValueError`` naming the option (as the command line spells it) and the value."""
+        checks = (
+            ("--episodes", self.episodes, self.episodes >= 1, "an integer >= 1"),
+            ("--length", self.duration, math.isfinite(self.duration) and self.duration > 0,
+             "a finite number > 0 [s]"),
+            ("--seed", self.seed, self.seed >= 0, "an integer >= 0"),
+            ("--protocol", self.protocol, self.protocol in ("random", "paper"),
+             "random or paper"),
+            ("--every", self.every, self.every >= 1, "an integer >= 1 [decisions]"),
+            ("--switch-time", self.switch_time,
+             math.isfinite(self.switch_time) and self.switch_time >= 0,
+             "a finite number >= 0 [s]"),
+        )  # fmt: skip
+        for option, value, ok, expected in checks:
+            if not ok:
+                raise ValueError(f"{option} {value}: expected {expected}")
 
     @classmethod
     def from_config(
@@ -468,6 +487,9 @@ def evaluate_run(
         return ds
 
     distilled = None if refit else load_run_distilled(run_dir)
+    for spec in policies:  # every file and name is checked before the first evaluation
+        if spec not in ("distilled", "mixed"):
+            build_policy(spec, config, q, distilled, settings.switch_time, source=source)
     need_table = any(p in ("distilled", "mixed") for p in policies)
     if need_table and distilled is None:
         out["learned"] = run(Policy.learned(q))

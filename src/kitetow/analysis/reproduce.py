@@ -52,6 +52,7 @@ from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
+from rich.markup import escape
 
 from kitetow.config import Config, dump_config, load_config, parse_config
 from kitetow.constants import DEG
@@ -287,7 +288,7 @@ class _Reporter:
 
     @contextmanager
     def step(self, name: str) -> Iterator[None]:
-        self.say(f"[bold]{name}[/bold]" if self.progress else name)
+        self.say(name)
         t0 = time.perf_counter()
         try:
             yield
@@ -317,7 +318,7 @@ class _Reporter:
             def factory(name: str) -> Callable[[int, int], None]:
                 def cb(done: int, total: int) -> None:
                     if name not in tasks:
-                        tasks[name] = bar.add_task(name, total=total)
+                        tasks[name] = bar.add_task(escape(name), total=total)
                     bar.update(tasks[name], completed=done)
 
                 return cb
@@ -337,6 +338,7 @@ def reproduce(
     log: Callable[[str], None] | None = None,
     animation: bool = True,
     flight_dt: float | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run the whole pipeline into ``out`` and return the results (also ``results.json``).
 
@@ -347,6 +349,10 @@ def reproduce(
     the re-flown test episode behind the flight figures and the animation
     (:func:`kitetow.rl.evaluate.flight_episode`; default 0.025 s).
 
+    Every argument is checked before anything is computed or written. ``out`` is new, empty,
+    or an earlier reproduction with the same settings (which is continued); a folder holding
+    other files is refused unless ``overwrite``.
+
     Raises
     ------
     ReproduceError
@@ -355,7 +361,7 @@ def reproduce(
     KeyboardInterrupt
         Ctrl-C during an evaluation (the files written so far are kept; re-run to continue).
     """
-    from kitetow.runs import create_run, train_run
+    from kitetow.runs import check_output_dir, create_run, train_run
 
     if scale not in SCALES:
         raise ReproduceError(f"--scale {scale!r}: valid: {', '.join(SCALES)}")
@@ -363,10 +369,17 @@ def reproduce(
     choice = wind or sc.wind
     if choice not in WIND_CHOICES:
         raise ReproduceError(f"--wind {choice!r}: valid: {', '.join(WIND_CHOICES)}")
+    if seed < 0:
+        raise ReproduceError(f"--seed {seed}: expected an integer >= 0")
+    if n_envs is not None and n_envs < 1:
+        raise ReproduceError(f"--n-envs {n_envs}: expected an integer >= 1")
+    if flight_dt is not None and not (math.isfinite(flight_dt) and flight_dt > 0):
+        raise ReproduceError(f"--flight-dt {flight_dt}: expected a finite number > 0 [s]")
     out = Path(out)
+    if not (out / "config.toml").is_file():  # not an earlier reproduction: new or empty
+        check_output_dir(out, "--out", overwrite=overwrite)
     rep = _Reporter(progress, log)
     t_start = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
     with rep.step(f"wind: {choice}"):
         wind_sec = wind_section(choice, sc, progress)
         sc = sc.for_wind(wind_sec["kind"], n_envs)
@@ -380,6 +393,7 @@ def reproduce(
         raise ReproduceError(
             f"{out}: holds a reproduction with other settings ({cfg_path}); use another --out"
         )
+    out.mkdir(parents=True, exist_ok=True)
     dump_config(cfg, cfg_path)
     with rep.step(f"train: {sc.budget:.3g} decisions, {sc.n_envs} environment(s)"):
         status_path = run_dir / "status.json"
