@@ -1,5 +1,8 @@
 """The ``kitetow`` command line (typer). Each command parses, calls one library function and
-reports where the results are; no logic lives here that Python users cannot reach."""
+reports where the results are; no logic lives here that Python users cannot reach.
+
+Errors a user can cause are printed once, as one plain line, by :class:`kitetow.cli._errors.Group`
+(exit code 2); see ``docs/cli.md``."""
 
 from __future__ import annotations
 
@@ -7,7 +10,10 @@ import importlib
 
 import typer
 
+from kitetow.cli._errors import Group
+
 app = typer.Typer(
+    cls=Group,
     name="kitetow",
     help="Kite-towed vehicle simulation, turbulent wind and RL control (Orzan et al.).",
     no_args_is_help=True,

@@ -8,7 +8,8 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from kitetow.config import Config, ConfigError, dump_config, load_config
+from kitetow.cli._errors import message_of, print_error
+from kitetow.config import Config, dump_config, load_config
 
 console = Console()
 config_app = typer.Typer(help="Configuration files: dump defaults, validate.", no_args_is_help=True)
@@ -17,24 +18,36 @@ config_app = typer.Typer(help="Configuration files: dump defaults, validate.", n
 @config_app.command("dump")
 def dump_cmd(
     out: Annotated[Path | None, typer.Option(help="write to this file instead of stdout")] = None,
+    overwrite: Annotated[bool, typer.Option(help="replace the file --out if it exists")] = False,
 ) -> None:
     """Print (or write) the full default configuration as TOML."""
+    if out is not None:
+        from kitetow.runs import check_output_file
+
+        check_output_file(out, "--out", overwrite=overwrite)
     text = dump_config(Config(), out)
     if out is None:
         typer.echo(text)
     else:
-        console.print(f"wrote {out}")
+        console.print(f"wrote {out}", markup=False, highlight=False, soft_wrap=True)
 
 
 @config_app.command("check")
 def check_cmd(path: Path) -> None:
-    """Validate a TOML configuration; the error names file, key and value."""
+    """Validate a TOML configuration with every check a run makes before it starts (a gridded
+    wind file is read, sarsa.q_init_path too); the error names file, key and value.
+
+    Relative file names in the file are relative to its folder.
+    """
+    from kitetow.runs import check_config
+
     try:
-        load_config(path)
-    except ConfigError as err:
-        console.print(f"[red]{err}[/red]")
+        check_config(load_config(path, resolve_paths=True))
+    except (ValueError, OSError, ImportError) as err:
+        # the verdict is this command's output: printed on stdout, as "valid" is
+        print_error(message_of(err), stderr=False)
         raise typer.Exit(2) from None
-    console.print(f"{path}: valid")
+    console.print(f"{path}: valid", markup=False, highlight=False, soft_wrap=True)
 
 
 def register(app: typer.Typer, wind_app: typer.Typer) -> None:

@@ -10,18 +10,17 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from kitetow.cli._errors import check_number, fail, printer
+
 console = Console(stderr=True)
+
+#: What ``analyze`` writes into its output folder (replaced only with ``--overwrite``).
+REPORT_OUTPUTS = ("figures", "results.json", "report.md", "report.html")
 
 _PROTOCOL_HELP = (
     "'random': random vehicle start, alpha0, psi0 and flow-time offset; "
     "'paper': the same but the flow always starts at time 0 (spec 4.1)"
 )
-
-
-def _fail(err: Exception, code: int = 2) -> typer.Exit:
-    # one line however narrow the terminal: the message names files a user copies
-    console.print(str(err), style="red", soft_wrap=True, markup=False, highlight=False)
-    return typer.Exit(code)
 
 
 def evaluate_cmd(
@@ -62,39 +61,36 @@ def evaluate_cmd(
     """
     from kitetow.analysis.evaluation import EvalSettings, evaluate_run
     from kitetow.analysis.reproduce import _Reporter
-    from kitetow.config import ConfigError
     from kitetow.rl.evaluate import summary
-    from kitetow.runs import RunError, load_run_config
+    from kitetow.runs import load_run_config
 
     if protocol not in ("random", "paper"):
-        raise _fail(ValueError(f"--protocol {protocol!r}: valid: random, paper"))
+        fail(f"--protocol {protocol!r}: valid: random, paper")
     if method not in ("linear", "mean", "mode"):
-        raise _fail(ValueError(f"--method {method!r}: valid: linear, mean, mode"))
+        fail(f"--method {method!r}: valid: linear, mean, mode")
     names = policy or ["learned"]
-    rep = _Reporter(progress, console.print)
+    rep = _Reporter(progress, printer(console))
+    cfg = load_run_config(run)
+    settings = EvalSettings.from_config(
+        cfg,
+        episodes,
+        length,
+        seed,
+        cast(Any, protocol),
+        every,
+        switch_time,
+    )
+    console.print(
+        "loading the evaluation kernels (compiled on the first run after an install, ~15 s) ..."
+    )
     try:
-        cfg = load_run_config(run)
-        settings = EvalSettings.from_config(
-            cfg,
-            episodes,
-            length,
-            seed,
-            cast(Any, protocol),
-            every,
-            switch_time,
-        )
-        console.print(
-            "loading the evaluation kernels (compiled on the first run after an install, ~15 s) ..."
-        )
         with rep.bars() as factory:
             evals = evaluate_run(
                 run, names, settings, fit_method=cast(Any, method), progress_factory=factory,
-                log=console.print, source="--policy",
+                log=printer(console), source="--policy",
             )  # fmt: skip
-    except (ConfigError, RunError, ValueError, FileNotFoundError) as err:
-        raise _fail(err) from None
     except KeyboardInterrupt:
-        console.print("[yellow]interrupted[/yellow]")
+        console.print("interrupted", style="yellow")
         raise typer.Exit(130) from None
     tab = Table(title=f"{settings.episodes} test episodes of {settings.duration:g} s")
     for col in ("policy", "median [m]", "mean [m]", "Q1-Q3 [m]", "crashes", "power [W]"):
@@ -107,7 +103,7 @@ def evaluate_cmd(
             f"{s['crashes']}/{s['episodes']}", f"{s['mean_power_W']:.0f}",
         )  # fmt: skip
     Console().print(tab)
-    console.print(f"files: {run / 'eval'}")
+    console.print(f"files: {run / 'eval'}", markup=False, highlight=False, soft_wrap=True)
 
 
 def distill_cmd(
@@ -126,19 +122,17 @@ def distill_cmd(
     from kitetow.rl.evaluate import load_evaluation
 
     if method not in ("linear", "mean", "mode"):
-        raise _fail(ValueError(f"--method {method!r}: valid: linear, mean, mode"))
+        fail(f"--method {method!r}: valid: linear, mean, mode")
     if alpha not in ("max", "hold"):
-        raise _fail(ValueError(f"--alpha {alpha!r}: valid: max, hold"))
-    try:
-        ds = load_evaluation(eval_path(run, "learned"))
-        table = fit_from_evaluation(
-            ds, method=cast(Any, method), t_min=t_min, alpha_rule=cast(Any, alpha)
-        )
-        paths = save_distilled(run, table)
-    except (ValueError, FileNotFoundError) as err:
-        raise _fail(err) from None
+        fail(f"--alpha {alpha!r}: valid: max, hold")
+    check_number("--t-min", t_min, ge=0, unit="s")
+    ds = load_evaluation(eval_path(run, "learned"))
+    table = fit_from_evaluation(
+        ds, method=cast(Any, method), t_min=t_min, alpha_rule=cast(Any, alpha)
+    )
+    paths = save_distilled(run, table)
     Console().print("\n".join(table.instructions()))
-    console.print(f"wrote {paths[0]} and {paths[1]}")
+    console.print(f"wrote {paths[0]} and {paths[1]}", markup=False, highlight=False, soft_wrap=True)
 
 
 def analyze_cmd(
@@ -151,22 +145,26 @@ def analyze_cmd(
     animation: Annotated[
         bool, typer.Option(help="write figures/flight.gif, an animation of one test flight")
     ] = True,
+    overwrite: Annotated[
+        bool, typer.Option(help="replace the figures and report of an earlier analysis in OUT")
+    ] = False,
 ) -> None:
     """Evaluate learned, distilled, mixed, fixed and random policies; figures and report."""
+    from kitetow.analysis.evaluation import EvalSettings
     from kitetow.analysis.reproduce import analyze
-    from kitetow.config import ConfigError
-    from kitetow.runs import RunError
+    from kitetow.runs import check_output_dir, created_dir, load_run_config
 
     if protocol not in ("random", "paper"):
-        raise _fail(ValueError(f"--protocol {protocol!r}: valid: random, paper"))
+        fail(f"--protocol {protocol!r}: valid: random, paper")
     dest = out if out is not None else run / "report"
+    EvalSettings.from_config(load_run_config(run), episodes, length, None, cast(Any, protocol))
+    check_output_dir(dest, "--out", own=REPORT_OUTPUTS, overwrite=overwrite)
     try:
-        analyze(run, dest, episodes=episodes, duration=length, protocol=cast(Any, protocol),
-                progress=progress, log=console.print, animation=animation)  # fmt: skip
-    except (ConfigError, RunError, ValueError, FileNotFoundError) as err:
-        raise _fail(err) from None
+        with created_dir(dest):
+            analyze(run, dest, episodes=episodes, duration=length, protocol=cast(Any, protocol),
+                    progress=progress, log=printer(console), animation=animation)  # fmt: skip
     except KeyboardInterrupt:
-        console.print("[yellow]interrupted[/yellow]")
+        console.print("interrupted", style="yellow")
         raise typer.Exit(130) from None
 
 

@@ -9,6 +9,8 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
+from kitetow.cli._errors import printer
+
 console = Console(stderr=True)
 
 
@@ -50,25 +52,24 @@ def reproduce_cmd(
             "and the animation [s of physics]"
         ),
     ] = 0.025,
+    overwrite: Annotated[
+        bool,
+        typer.Option(help="write into an OUT that holds other files (not a reproduction)"),
+    ] = False,
 ) -> None:
     """Wind -> train -> evaluate -> distil -> mixed -> figures -> report (OUT/report.html).
 
     Ctrl-C stops with a checkpoint; the same command again continues where it stopped.
     """
-    from kitetow.analysis.reproduce import ReproduceError, reproduce
-    from kitetow.config import ConfigError
-    from kitetow.runs import RunError
+    from kitetow.analysis.reproduce import reproduce
 
     try:
         res = reproduce(
-            out, scale, wind, seed=seed, n_envs=n_envs, progress=progress, log=console.print,
-            animation=animation, flight_dt=flight_dt,
+            out, scale, wind, seed=seed, n_envs=n_envs, progress=progress, log=printer(console),
+            animation=animation, flight_dt=flight_dt, overwrite=overwrite,
         )  # fmt: skip
-    except (ReproduceError, ConfigError, RunError, ValueError, ImportError) as err:
-        console.print(f"[red]{err}[/red]")
-        raise typer.Exit(2) from None
     except KeyboardInterrupt:
-        console.print("[yellow]interrupted; run the same command again to continue[/yellow]")
+        console.print("interrupted; run the same command again to continue", style="yellow")
         raise typer.Exit(130) from None
     if res.get("status") in ("interrupted",):
         raise typer.Exit(130)
@@ -79,7 +80,9 @@ def reproduce_cmd(
         if n in ev
     ]
     console.print("median distance: " + ", ".join(parts))
-    console.print(f"done in {res['wall_time_s']:.0f} s: {out / 'report.html'}")
+    console.print(
+        f"done in {res['wall_time_s']:.0f} s: {out / 'report.html'}", markup=False, highlight=False
+    )
 
 
 def register(app: typer.Typer, wind_app: typer.Typer) -> None:

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from kitetow.config import ConfigError, load_config
+from kitetow.config import load_config
 
 console = Console(stderr=True)
 
@@ -38,32 +38,51 @@ def train_cmd(
 
     Ctrl-C or SIGTERM writes a checkpoint and stops (exit code 130); continue with --resume DIR.
     """
-    from kitetow.runs import RunError, create_run, default_run_dir, greedy_evaluation, train_run
+    from kitetow.cli._errors import check_number, fail, printer
+    from kitetow.runs import (
+        check_run_dir,
+        check_run_inputs,
+        create_run,
+        default_run_dir,
+        discard_unstarted_run,
+        greedy_evaluation,
+        train_run,
+    )
 
     if (config is None) == (resume is None):
-        console.print("[red]give exactly one of --config FILE or --resume DIR[/red]")
-        raise typer.Exit(2)
+        fail("give exactly one of --config FILE or --resume DIR")
+    if resume is not None and out is not None:
+        fail("--out cannot be used with --resume")
+    check_number("--greedy-episodes", greedy_episodes, ge=0)
+    trainer = None
+    existed = True
+    if resume is not None:
+        run_dir = resume
+    else:
+        assert config is not None
+        cfg = load_config(config, resolve_paths=True)
+        run_dir = out if out is not None else default_run_dir(config)
+        existed = run_dir.exists()
+        check_run_dir(run_dir, "--out")
+        trainer = check_run_inputs(cfg)
     try:
-        if resume is not None:
-            if out is not None:
-                console.print("[red]--out cannot be used with --resume[/red]")
-                raise typer.Exit(2)
-            run_dir = resume
-        else:
-            assert config is not None
-            cfg = load_config(config)
-            run_dir = out if out is not None else default_run_dir(config)
+        if resume is None:
             create_run(cfg, run_dir, command=["kitetow", *sys.argv[1:]])
-            console.print(f"run directory: {run_dir}")
+            console.print(f"run directory: {run_dir}", markup=False, highlight=False)
         console.print("loading the kernels (compiled on the first run after an install, ~15 s) ...")
-        result = train_run(run_dir, resume=resume is not None, progress=progress, log=console.print)
-    except (ConfigError, RunError) as err:
-        console.print(f"[red]{err}[/red]")
-        raise typer.Exit(2) from None
+        result = train_run(
+            run_dir, resume=resume is not None, progress=progress, log=printer(console),
+            trainer=trainer,
+        )  # fmt: skip
+    except Exception:
+        if resume is None:  # nothing to continue: leave no half-made run behind
+            discard_unstarted_run(run_dir, keep_dir=existed)
+        raise
     console.print(
         f"{result.status}: {result.episodes} episodes, {result.decisions} decisions in "
-        f"{result.wall_time:.0f} s -> {run_dir}"
-    )
+        f"{result.wall_time:.0f} s -> {run_dir}",
+        markup=False, highlight=False, soft_wrap=True,
+    )  # fmt: skip
     if result.status != "complete":
         raise typer.Exit(result.exit_code)
     if greedy_episodes > 0:

@@ -64,7 +64,7 @@ def register(app: typer.Typer, wind_app: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Turbulent plane Couette flow (Dedalus 3): spin up, then record frames every 0.2 s."""
-        from kitetow.config.base import ConfigError
+        from kitetow.cli._errors import check_number, fail
         from kitetow.wind import couette as cw
 
         overrides: dict[str, object] = {
@@ -80,28 +80,20 @@ def register(app: typer.Typer, wind_app: typer.Typer) -> None:
             }.items()
             if v is not None
         }
-        try:
-            overrides.update(cw.parse_assignments(set_ or []))
-            params = cw.couette_params(preset, **overrides)
-        except ConfigError as err:
-            typer.echo(f"error: {err}", err=True)
-            raise typer.Exit(2) from None
+        overrides.update(cw.parse_assignments(set_ or []))
+        params = cw.couette_params(preset, **overrides)
         if show:
             typer.echo(params.model_dump_json(indent=2))
             return
         if benchmark is not None:
             if overrides:
-                typer.echo("error: --benchmark times a preset; drop the other options", err=True)
-                raise typer.Exit(2)
+                fail("--benchmark times a preset; drop the other options")
+            check_number("--benchmark", benchmark, gt=0, unit="s")
             cost = cw.benchmark_generation(preset, benchmark)
             typer.echo(f"{preset}: {cost:.3f} wall s per simulated s")
             return
-        try:
-            if nprocs > 1:
-                path = cw.launch_mpi(params, nprocs, out, progress=progress, resume=resume)
-            else:
-                path = cw.generate_couette(params, out, progress=progress, resume=resume)
-        except (cw.CouetteError, ImportError) as err:
-            typer.echo(f"error: {err}", err=True)
-            raise typer.Exit(1) from None
+        if nprocs > 1:
+            path = cw.launch_mpi(params, nprocs, out, progress=progress, resume=resume)
+        else:
+            path = cw.generate_couette(params, out, progress=progress, resume=resume)
         typer.echo(str(path))

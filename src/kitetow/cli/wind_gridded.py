@@ -13,14 +13,12 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
+from kitetow.cli._errors import check_number, fail
+
 console = Console()
-
-
-def _fail(message: str) -> None:
-    console.print(f"[red]error:[/red] {message}")
-    raise typer.Exit(code=1)
 
 
 def _mb(n: float) -> str:
@@ -39,22 +37,27 @@ def stats(
         int | None,
         typer.Option("--max-frames", min=1, help="use at most this many frames, evenly spaced"),
     ] = None,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="replace the outputs of an earlier call")
+    ] = False,
 ) -> None:
     """Flow statistics: a table of the profile at kite heights, the figure (PNG, PDF) and the
     statistics (netCDF)."""
-    from kitetow.wind.gridded import GriddedWindError, open_gridded, validate_dataset
+    from kitetow.runs import check_output_file, created_dir
+    from kitetow.wind.gridded import open_gridded, validate_dataset
     from kitetow.wind.stats import flow_statistics, plot_summary
 
-    try:
-        with open_gridded(file) as ds:
-            validate_dataset(ds, str(file))
-            st = flow_statistics(ds, max_frames=max_frames)
-            fig = plot_summary(ds, st, title=f"{file.name} ({ds.attrs.get('kind', '?')})")
-    except GriddedWindError as err:
-        _fail(str(err))
-        return
+    out_dir = file.parent if out is None else out
+    stem = out_dir / f"{file.stem}-stats"
+    targets = [stem.with_suffix(suffix) for suffix in (".png", ".pdf", ".nc")]
+    for target in targets:
+        check_output_file(target, "--out", overwrite=overwrite)
+    with open_gridded(file) as ds:
+        validate_dataset(ds, str(file))
+        st = flow_statistics(ds, max_frames=max_frames)
+        fig = plot_summary(ds, st, title=f"{file.name} ({ds.attrs.get('kind', '?')})")
     table = Table(
-        title=f"{file.name}: profile at kite heights ({st.attrs['n_frames_used']} frames)"
+        title=escape(f"{file.name}: profile at kite heights ({st.attrs['n_frames_used']} frames)")
     )
     for col in (
         "z [m]",
@@ -85,13 +88,11 @@ def stats(
         f"u_tau from the total stress = {float(st['u_tau_stress']):.4g} m/s, Re_tau = {float(st['re_tau']):.4g}"
     )
     console.print(wall)
-    out_dir = file.parent if out is None else out
-    out_dir.mkdir(parents=True, exist_ok=True)
-    stem = out_dir / f"{file.stem}-stats"
-    for suffix in (".png", ".pdf"):
-        fig.savefig(stem.with_suffix(suffix), dpi=150)
-    st.to_netcdf(stem.with_suffix(".nc"), engine="h5netcdf")
-    console.print(f"wrote {stem}.png, {stem}.pdf, {stem}.nc")
+    with created_dir(out_dir):
+        for target in targets[:2]:
+            fig.savefig(target, dpi=150)
+        st.to_netcdf(targets[2], engine="h5netcdf")
+    console.print(f"wrote {stem}.png, {stem}.pdf, {stem}.nc", markup=False, highlight=False)
 
 
 def synthetic(
@@ -133,10 +134,14 @@ def synthetic(
     out: Annotated[
         Path | None, typer.Option("--out", help="output file [default: the cache]")
     ] = None,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="replace --out if it holds another field")
+    ] = False,
 ) -> None:
     """Generate synthetic Mann-model turbulence in the gridded format (cached by parameters)."""
     from pydantic import ValidationError
 
+    from kitetow.config.base import format_validation_error
     from kitetow.config.wind import SyntheticParams
     from kitetow.wind.synthetic import generate_synthetic, params_from_flow
 
@@ -151,25 +156,32 @@ def synthetic(
     }  # fmt: skip
     if params_json:
         try:
-            overrides.update(json.loads(params_json))
+            extra = json.loads(params_json)
         except json.JSONDecodeError as err:
-            _fail(f"--params is not valid JSON: {err}")
+            fail(f"--params {params_json!r}: not valid JSON ({err}); expected an object")
+        if not isinstance(extra, dict):
+            fail(f"--params {params_json!r}: expected a JSON object of SyntheticParams fields")
+        overrides.update(extra)
     try:
         params = (
             params_from_flow(match, **overrides)
             if match is not None
             else SyntheticParams.preset(preset, **overrides)
         )
-    except (ValidationError, ValueError) as err:
-        _fail(f"invalid synthetic parameters: {err}")
-        return
+    except ValidationError as err:
+        fail(format_validation_error(err, "synthetic parameters"))
+    if out is not None:
+        from kitetow.runs import check_output_file
+        from kitetow.wind.synthetic import holds_field
+
+        if not (out.is_file() and holds_field(out, params)):  # the same field is reused
+            check_output_file(out, "--out", overwrite=overwrite)
     t0 = time.perf_counter()
-    try:
-        path = generate_synthetic(params, out=out)
-    except ImportError as err:
-        _fail(str(err))
-        return
-    console.print(f"{path}  ({time.perf_counter() - t0:.1f} s, {_mb(path.stat().st_size)})")
+    path = generate_synthetic(params, out=out)
+    console.print(
+        f"{path}  ({time.perf_counter() - t0:.1f} s, {_mb(path.stat().st_size)})",
+        markup=False, highlight=False, soft_wrap=True,
+    )  # fmt: skip
 
 
 def info(
@@ -180,15 +192,11 @@ def info(
     ] = 50.0,
 ) -> None:
     """Dims, coordinates, attributes and memory of a gridded wind file."""
-    from kitetow.wind.gridded import GriddedWindError
     from kitetow.wind.gridded import info as file_info
 
-    try:
-        d = file_info(file, z_max=z_max)
-    except GriddedWindError as err:
-        _fail(str(err))
-        return
-    table = Table(title=str(file), show_header=False)
+    check_number("--z-max", z_max, gt=0, unit="m")
+    d = file_info(file, z_max=z_max)
+    table = Table(title=escape(str(file)), show_header=False)
     table.add_column("key")
     table.add_column("value")
     dims = d["dims"]
@@ -205,7 +213,8 @@ def info(
     table.add_row("resident (all levels)", _mb(d["full_bytes"]))
     for k, v in d["attrs"].items():
         text = str(v)
-        table.add_row(f"attr {k}", text if len(text) <= 120 else text[:117] + "...")
+        text = text if len(text) <= 120 else text[:117] + "..."
+        table.add_row(escape(f"attr {k}"), escape(text))
     console.print(table)
 
 
