@@ -329,16 +329,16 @@ _N_ROWS = 32
 def _prefetch_none(
     z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
     rows: np.ndarray,
-) -> None:  # fmt: skip
-    """Fused mode: nothing to sample before the step."""
-    return None
+) -> bool:  # fmt: skip
+    """Fused mode: nothing to sample before the step (False: the kernel never calls it)."""
+    return False
 
 
 @njit_inline
 def _prefetch_wind(
     z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
     rows: np.ndarray,
-) -> None:  # fmt: skip
+) -> bool:  # fmt: skip
     """Prefetched mode, deterministic wind: the wind at the kite of every lane still running,
     into ``z[_R_U:]`` (the sampler gets a stream it does not use)."""
     wrng = env_rng[rows[0]]
@@ -349,13 +349,14 @@ def _prefetch_wind(
             z[_R_U, k] = u
             z[_R_U + 1, k] = v
             z[_R_U + 2, k] = w
+    return True
 
 
 @njit_inline
 def _prefetch_wind_stochastic(
     z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
     rows: np.ndarray,
-) -> None:  # fmt: skip
+) -> bool:  # fmt: skip
     """Prefetched mode, stochastic wind: as :func:`_prefetch_wind`, each lane drawing from its
     own stream ``env_rng[rows[k]]``, only while it runs, as the scalar kernel does (one sample
     per step taken)."""
@@ -366,6 +367,7 @@ def _prefetch_wind_stochastic(
             z[_R_U, k] = u
             z[_R_U + 1, k] = v
             z[_R_U + 2, k] = w
+    return True
 
 
 @njit_inline
@@ -486,9 +488,13 @@ def integrate_interval_batch(
         z[_R_U + 1, k] = 0.0
         z[_R_U + 2, k] = 0.0
     wrng = env_rng[rows[0]]  # the fused mode draws nothing: any stream
+    # the hook says whether it samples (a constant once inlined): the fused mode's no-op call,
+    # with its array arguments, leaves the step loop entirely (it cost ~4 ns per lane-step)
+    prefetches = prefetch(z, 0, 0.0, h, wind, wdata, env_rng, rows)
     for i in range(n_max):
         fi = float(i)
-        prefetch(z, n, fi, h, wind, wdata, env_rng, rows)
+        if prefetches:
+            prefetch(z, n, fi, h, wind, wdata, env_rng, rows)
         n_live = 0
         for k in range(BATCH_LANES):  # the vectorised loop
             y = (
