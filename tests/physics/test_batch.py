@@ -12,7 +12,6 @@ from kitetow.physics.decision import (
     BATCH_FUSED,
     BATCH_LANES,
     BATCH_PREFETCHED,
-    BATCH_PREFETCHED_STOCHASTIC,
     batch_mode,
     batch_wind_data,
     run_decision_batch,
@@ -72,8 +71,7 @@ def test_batch_equals_scalar(scheme: str, wind: object, n_env: int) -> None:
     step = get_integrator(scheme)
     vec, sto = wind.vectorisable, wind.stochastic  # type: ignore[attr-defined]
     mode = batch_mode(WIND_AT_START[scheme], vec, sto)
-    prefetched = BATCH_PREFETCHED_STOCHASTIC if sto else BATCH_PREFETCHED
-    assert mode == (BATCH_FUSED if vec else prefetched)
+    assert mode == (BATCH_FUSED if vec and not sto else BATCH_PREFETCHED)
     rng = np.random.default_rng(7)
     env = _start(pa, rng, BATCH_LANES)
     env_rng = seed_states(0, BATCH_LANES)

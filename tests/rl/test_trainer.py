@@ -198,11 +198,7 @@ def test_batch_mode_shares_one_table() -> None:
 def test_batch_physics_for_every_wind_and_thread_count(kind: str) -> None:
     """K = 16: every wind goes through the SIMD kernel with semi-implicit Euler (fused or
     prefetched), RK4 only with a fused wind; 1 and 2 threads give bit-identical runs."""
-    from kitetow.physics.decision import (
-        BATCH_FUSED,
-        BATCH_PREFETCHED,
-        BATCH_PREFETCHED_STOCHASTIC,
-    )
+    from kitetow.physics.decision import BATCH_FUSED, BATCH_PREFETCHED
     from kitetow.wind.gridded import GriddedWind
 
     wind = None
@@ -216,8 +212,7 @@ def test_batch_physics_for_every_wind_and_thread_count(kind: str) -> None:
         cfg = small_config(wind={"kind": kind}, train={"n_envs": 16, "budget_decisions": 1600})
     tr = Trainer(cfg, wind=wind)
     assert tr.batch_physics
-    expected = {"constant": BATCH_FUSED, "gridded": BATCH_PREFETCHED}
-    assert tr.wind_hooks == expected.get(kind, BATCH_PREFETCHED_STOCHASTIC)
+    assert tr.wind_hooks == (BATCH_FUSED if kind == "constant" else BATCH_PREFETCHED)
     # RK4 samples the wind four times a step: only a fused wind goes through the SIMD kernel
     rk4 = cfg.model_copy(update={"integrator": cfg.integrator.model_copy(update={"scheme": "rk4"})})
     assert Trainer(rk4, wind=wind).batch_physics == (kind == "constant")

@@ -339,27 +339,10 @@ def _prefetch_wind(
     z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
     rows: np.ndarray,
 ) -> bool:  # fmt: skip
-    """Prefetched mode, deterministic wind: the wind at the kite of every lane still running,
-    into ``z[_R_U:]`` (the sampler gets a stream it does not use)."""
-    wrng = env_rng[rows[0]]
-    for k in range(n):
-        if fi < z[_R_LIM, k]:
-            t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
-            u, v, w = wind(wdata, wrng, t, z[0, k], z[1, k], z[2, k])
-            z[_R_U, k] = u
-            z[_R_U + 1, k] = v
-            z[_R_U + 2, k] = w
-    return True
+    """Prefetched mode: the wind at the kite of every lane still running, into ``z[_R_U:]``.
 
-
-@njit_inline
-def _prefetch_wind_stochastic(
-    z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
-    rows: np.ndarray,
-) -> bool:  # fmt: skip
-    """Prefetched mode, stochastic wind: as :func:`_prefetch_wind`, each lane drawing from its
-    own stream ``env_rng[rows[k]]``, only while it runs, as the scalar kernel does (one sample
-    per step taken)."""
+    A lane samples (and draws from its stream ``env_rng[rows[k]]``) only while it runs, as
+    the scalar kernel does: one sample per step taken. True: this hook samples."""
     for k in range(n):
         if fi < z[_R_LIM, k]:
             t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
@@ -401,10 +384,8 @@ def _lane_step_prefetched(
 
 #: ``(prefetch, lane_step)`` hooks of the fused mode.
 BATCH_FUSED = (_prefetch_none, _lane_step_fused)
-#: ``(prefetch, lane_step)`` hooks of the prefetched mode (deterministic winds).
+#: ``(prefetch, lane_step)`` hooks of the prefetched mode.
 BATCH_PREFETCHED = (_prefetch_wind, _lane_step_prefetched)
-#: ``(prefetch, lane_step)`` hooks of the prefetched mode (winds that draw random numbers).
-BATCH_PREFETCHED_STOCHASTIC = (_prefetch_wind_stochastic, _lane_step_prefetched)
 
 
 @njit
@@ -614,7 +595,7 @@ def batch_mode(wind_at_start: bool, vectorisable: bool, stochastic: bool) -> tup
     if vectorisable and not stochastic:
         return BATCH_FUSED
     if wind_at_start:
-        return BATCH_PREFETCHED_STOCHASTIC if stochastic else BATCH_PREFETCHED
+        return BATCH_PREFETCHED
     return None
 
 
