@@ -377,8 +377,8 @@ def _lane_step_prefetched(
 ) -> Any:  # fmt: skip
     """Prefetched mode: the step with the lane's prefetched wind ``u``.
 
-    The hooks take the wind as three floats, not the scratch array: an array argument inside
-    the vectorised loop cost the fused mode about 60 % (measured)."""
+    The hooks take the wind as three floats, not the scratch array, so that no array argument
+    (reference counting, alias checks) enters the vectorised loop of either mode."""
     return step(pt, y, t, cl, cd, cpsi, spsi, _given_wind, u, wrng)
 
 
