@@ -10,13 +10,16 @@ Gymnasium ``step``) for one integrator and one wind, and reports:
 * ``first_s``: wall time of the first call (compilation of everything it needs, plus the run),
 * ``warm_s``: the same call again in the same process (the run alone), so
   ``compile_s = first_s - warm_s`` is the compilation,
+* ``first_cpu_s``: the CPU time of the process during that first call (compilation is
+  single-threaded, so on a busy machine this is the figure that still compares),
 * ``kernels``: every function compiled by that call with its own compile time, exclusive of
   the callees it compiled (numba's ``numba:compile`` events).
 
 Two end-to-end figures come from the command line itself: ``train_cli_cold_s`` (``kitetow train``
-of 2000 decisions with an empty cache: import, compilation, run, run directory) and
-``train_cli_warm_s`` (the same with the cache it left). JSON keys (kept stable):
-``train_cli_cold_s``, ``train_cli_warm_s``, ``max_compile_s``, ``cases`` (name -> figures).
+of 2000 decisions with an empty cache: import, compilation, run, run directory; and
+``train_cli_cold_cpu_s``, the CPU time of that process) and ``train_cli_warm_s`` (the same
+with the cache it left). JSON keys (kept stable): ``train_cli_cold_s``, ``train_cli_cold_cpu_s``,
+``train_cli_warm_s``, ``max_compile_s``, ``cases`` (name -> figures).
 Run it on an idle machine; the compile times are single-threaded Python and LLVM work.
 """
 
@@ -118,14 +121,14 @@ else:
 
 rec = Recorder()
 event.register("numba:compile", rec)
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 call()
-first = time.perf_counter() - t1
+first, first_cpu = time.perf_counter() - t1, time.process_time() - c1
 event.unregister("numba:compile", rec)
 t2 = time.perf_counter()
 call()
 warm = time.perf_counter() - t2
-print(json.dumps({"import_s": import_s, "first_s": first, "warm_s": warm,
+print(json.dumps({"import_s": import_s, "first_s": first, "first_cpu_s": first_cpu, "warm_s": warm,
                   "compile_s": max(first - warm, 0.0), "kernels": rec.own}))
 """
 
@@ -152,22 +155,27 @@ def run_case(name: str) -> dict[str, Any]:
     return out
 
 
-def train_cli() -> tuple[float, float]:
-    """Wall time of ``kitetow train`` of 2000 decisions with an empty cache, then warm."""
+def train_cli() -> tuple[float, float, float]:
+    """Wall time of ``kitetow train`` of 2000 decisions with an empty cache, its CPU time, and the
+    wall time of the same command warm."""
     exe = Path(sys.executable).with_name("kitetow")
     with tempfile.TemporaryDirectory(prefix="kitetow-compile-") as tmp:
         cfg = Path(tmp) / "tiny.toml"
         cfg.write_text("[train]\nbudget_decisions = 2000\n")
         env = _empty_cache_env(str(Path(tmp) / "cache"))
-        times = []
+        times, cpu = [], []
         for run in ("cold", "warm"):
-            t0 = time.perf_counter()
+            t0, r0 = time.perf_counter(), os.times()
             subprocess.run(
                 [str(exe), "train", "-c", str(cfg), "-o", str(Path(tmp) / run), "--no-progress"],
                 env=env, check=True, capture_output=True,
             )  # fmt: skip
             times.append(time.perf_counter() - t0)
-    return times[0], times[1]
+            r1 = os.times()
+            cpu.append(
+                r1.children_user - r0.children_user + r1.children_system - r0.children_system
+            )
+    return times[0], cpu[0], times[1]
 
 
 def main() -> None:
@@ -180,10 +188,11 @@ def main() -> None:
     unknown = [c for c in names if c not in CASES]
     if unknown:
         parser.error(f"unknown case(s) {', '.join(unknown)}; valid: {', '.join(CASES)}")
-    cold, warm = train_cli()
+    cold, cold_cpu, warm = train_cli()
     cases = {name: run_case(name) for name in names}
     result = {
         "train_cli_cold_s": cold,
+        "train_cli_cold_cpu_s": cold_cpu,
         "train_cli_warm_s": warm,
         "max_compile_s": max(c["compile_s"] for c in cases.values()),
         "cases": cases,
@@ -193,11 +202,17 @@ def main() -> None:
     if args.json:
         print(json.dumps(result))
         return
-    print(f"kitetow train (2000 decisions): {cold:.1f} s empty cache, {warm:.1f} s warm")
+    print(
+        f"kitetow train (2000 decisions): {cold:.1f} s empty cache ({cold_cpu:.1f} s CPU), "
+        f"{warm:.1f} s warm"
+    )
     for name, c in cases.items():
         top = sorted(c["kernels"].items(), key=lambda kv: -kv[1])[: args.top]
         kern = ", ".join(f"{k} {v:.1f}" for k, v in top)
-        print(f"{name:24s} compile {c['compile_s']:5.1f} s  (run {c['warm_s']:.2f} s)  {kern}")
+        print(
+            f"{name:24s} compile {c['compile_s']:5.1f} s  (first call {c['first_cpu_s']:.1f} s CPU,"
+            f" run {c['warm_s']:.2f} s)  {kern}"
+        )
 
 
 if __name__ == "__main__":

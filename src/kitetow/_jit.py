@@ -226,6 +226,64 @@ def njit(func: F) -> F:
     return _stable_identity(numba.njit(**JIT_FLAGS)(func), func)
 
 
+def _callee_dispatcher() -> type | None:
+    """The dispatcher class of :func:`njit_callee` / :func:`njit_inline`, or None (no JIT).
+
+    A subclass of numba's ``CPUDispatcher`` (public class, stable constructor) whose Python-level
+    ``__call__`` goes to a lazily compiled ordinary twin: a function compiled without the
+    CPython wrapper must never be entered from Python (the call would jump to a missing
+    wrapper), and tests and interactive users do call the small kernels directly.
+    """
+    if getattr(numba.config, "DISABLE_JIT", False):
+        return None
+    from numba.core.registry import CPUDispatcher
+
+    class CalleeDispatcher(CPUDispatcher):
+        """A kernel compiled for calls from other kernels; Python calls use a twin."""
+
+        _twin: Any = None
+
+        def __call__(self, *args: Any, **kwargs: Any) -> Any:
+            if self._twin is None:
+                opts = {k: v for k, v in self.targetoptions.items() if k not in _CALLEE_ONLY}
+                self._twin = numba.njit(cache=True, **opts)(self.py_func)
+                python_twins.append(self.py_func.__qualname__)
+            return self._twin(*args, **kwargs)
+
+    return CalleeDispatcher
+
+
+#: Options of a callee that its Python twin does not take.
+_CALLEE_ONLY = ("no_cpython_wrapper", "no_cfunc_wrapper", "forceinline", "nopython")
+
+#: Qualified names of the callees that were called from Python in this process (each such
+#: call compiled a twin; a product code path that shows up here should use :func:`njit`).
+python_twins: list[str] = []
+
+_CALLEE = _callee_dispatcher()
+
+
+def njit_callee(func: F, *, forceinline: bool = False) -> F:
+    """Compile ``func`` for calls from other kernels only (not cached, no Python wrappers).
+
+    numba gives every compiled function a CPython wrapper and a C-callable wrapper, compiles
+    each to machine code and writes it to the cache. A function called only from other
+    kernels needs none of that: the caller links its code (LLVM may inline it) and the caller's
+    cache entry holds it. Dropping the wrappers and the cache entry removed about a third of
+    the compile time of a first ``kitetow train`` (``benchmarks/compile.py``). Calling it from
+    Python still works: the first such call compiles an ordinary, cached twin (listed in
+    :data:`python_twins`).
+    """
+    if _CALLEE is None:
+        return func
+    options = {k: v for k, v in JIT_FLAGS.items() if k != "cache"}  # never cached
+    options.update(nopython=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+    if forceinline:
+        options["forceinline"] = True
+    disp = _CALLEE(py_func=func, locals={}, targetoptions=options)
+    return _stable_identity(disp, func)
+
+
 def njit_inline(func: F) -> F:
     """Compile ``func`` with the package-wide flags; LLVM inlines it into every caller.
 
@@ -243,11 +301,9 @@ def njit_inline(func: F) -> F:
     and re-types the callee's IR at every call site of every specialisation (an RK4 step
     inlines the wind and the equations four times): 10-200 s per kernel against 2-5 s.
 
-    Not cached on disk: their code lives in the cached kernels that inline them, and writing
-    dozens of small cache entries cost more than compiling them again for a new kernel.
+    A callee (:func:`njit_callee`): not cached, no Python wrappers.
     """
-    options = {**JIT_FLAGS, "cache": False}
-    return _stable_identity(numba.njit(forceinline=True, **options)(func), func)
+    return njit_callee(func, forceinline=True)
 
 
 def njit_parallel(func: F) -> F:

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from kitetow._jit import fixed_tuple, njit, njit_inline
+from kitetow._jit import fixed_tuple, njit, njit_callee, njit_inline
 from kitetow.physics.layout import (
     CRASHED,
     N_PARAM,
@@ -92,7 +92,7 @@ def reset_state(
     s[S_WIND_T0] = wind_t0
 
 
-@njit
+@njit_callee
 def apply_action(s: np.ndarray, action: int, n_alpha: int, n_psi: int) -> None:
     """Move the (alpha, psi) indices by the action, clamping at the ends of the grids."""
     ia = int(s[S_IALPHA]) + action // 3 - 1
@@ -101,7 +101,7 @@ def apply_action(s: np.ndarray, action: int, n_alpha: int, n_psi: int) -> None:
     s[S_IPSI] = float(min(max(ip, 0), n_psi - 1))
 
 
-@njit
+@njit_callee
 def is_finite_state(s: np.ndarray) -> bool:
     """True when every position and velocity is finite."""
     acc = (
@@ -111,7 +111,7 @@ def is_finite_state(s: np.ndarray) -> bool:
     return np.isfinite(acc)
 
 
-@njit
+@njit_callee
 def load_y(s: np.ndarray) -> Any:
     """The kinematic 10-tuple of the state array ``s`` (see :mod:`kitetow.physics.integrators`)."""
     return (
@@ -120,7 +120,7 @@ def load_y(s: np.ndarray) -> Any:
     )  # fmt: skip
 
 
-@njit
+@njit_callee
 def store(s: np.ndarray, y: Any, aux: Any, n_step: int, h: float) -> None:
     """Write the kinematic tuple ``y``, the step's diagnostics ``aux`` and the clock into ``s``."""
     s[S_KX], s[S_KY], s[S_KZ] = y[0], y[1], y[2]
@@ -134,14 +134,14 @@ def store(s: np.ndarray, y: Any, aux: Any, n_step: int, h: float) -> None:
     s[S_T] = n_step * h
 
 
-@njit
+@njit_callee
 def param_tuple(p: np.ndarray) -> Any:
     """The parameter vector as a tuple (register values in the batch kernel: no loads that
     could alias its scratch stores, so nothing blocks vectorisation)."""
     return fixed_tuple(p, N_PARAM)
 
 
-@njit
+@njit_callee
 def load_aux(s: np.ndarray) -> Any:
     """The step diagnostics stored in ``s``, as the ``aux`` tuple of the integrators."""
     return (
@@ -150,7 +150,7 @@ def load_aux(s: np.ndarray) -> Any:
     )  # fmt: skip
 
 
-@njit
+@njit_callee
 def finish_interval(
     s: np.ndarray,
     p: np.ndarray,
@@ -192,7 +192,7 @@ def finish_interval(
     return status
 
 
-@njit
+@njit_callee
 def steps_allowed(s: np.ndarray, p: np.ndarray, n_steps: int) -> int:
     """Steps an interval of ``n_steps`` may take before the time limit (at least 1 if
     ``n_steps`` >= 1: the limit is checked after a step, as the original code)."""
@@ -388,7 +388,7 @@ BATCH_FUSED = (_prefetch_none, _lane_step_fused)
 BATCH_PREFETCHED = (_prefetch_wind, _lane_step_prefetched)
 
 
-@njit
+@njit_callee
 def integrate_interval_batch(
     env_s: np.ndarray,
     rows: np.ndarray,

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow._jit import njit
+from kitetow._jit import njit, njit_callee
 from kitetow._rng import integer, uniform
 from kitetow.config import Config
 from kitetow.physics.decision import reset_state
@@ -72,14 +72,14 @@ def initial_params(
     return ic
 
 
-@njit
+@njit_callee
 def random_index(rng: np.ndarray, n: int) -> int:
     """A uniform integer in [0, n) typed int64 (:func:`kitetow._rng.integer` is uint64 inside
     numba, which would turn mixed integer arithmetic into floats)."""
     return np.int64(integer(rng, n))  # type: ignore[return-value]
 
 
-@njit
+@njit_callee
 def reset_env(
     s: np.ndarray, p: np.ndarray, ic: np.ndarray, rng: np.ndarray, n_alpha: int, n_psi: int
 ) -> tuple[float, float]:

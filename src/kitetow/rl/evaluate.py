@@ -52,7 +52,7 @@ from numba import prange
 from numpy.typing import NDArray
 
 from kitetow import __version__
-from kitetow._jit import njit, njit_parallel
+from kitetow._jit import njit, njit_callee, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
 from kitetow.physics.decision import N_ACTIONS, apply_action, integrate_interval, run_decision
@@ -175,7 +175,7 @@ DF_BETA, DF_REWARD = range(2)
 N_DF = 2
 
 
-@njit
+@njit_callee
 def rule_action(
     i_alpha: int, i_psi: int, i_beta: int, psi_target: np.ndarray, alpha_target: int
 ) -> int:
@@ -199,7 +199,7 @@ def rule_action(
     return 3 * (da + 1) + (dp + 1)
 
 
-@njit
+@njit_callee
 def choose_action(
     pol: np.ndarray,
     q: np.ndarray,
@@ -223,7 +223,7 @@ def choose_action(
     return greedy(q, flat_index(i_alpha, i_psi, i_beta, n_psi, n_beta))
 
 
-@njit
+@njit_callee
 def _sample(tr: np.ndarray, s: np.ndarray, alpha: np.ndarray, psi: np.ndarray, beta: float,
             power: float) -> None:  # fmt: skip
     tr[TR_T] = s[S_T]
@@ -239,7 +239,7 @@ def _sample(tr: np.ndarray, s: np.ndarray, alpha: np.ndarray, psi: np.ndarray, b
     tr[TR_POWER] = power
 
 
-@njit
+@njit_callee
 def sampled_decision(
     s: np.ndarray,
     p: np.ndarray,

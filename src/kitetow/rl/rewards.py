@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow._jit import njit
+from kitetow._jit import njit_callee
 from kitetow.config import Config
 from kitetow.config.rl import REWARD_NAMES
 from kitetow.physics.layout import O_DX, O_DY, O_KZ, O_N_STEPS, O_VVX, O_VVY
@@ -53,20 +53,20 @@ RP_CODE = 8  # reward code (index in REWARD_NAMES)
 N_RP = 9
 
 
-@njit
+@njit_callee
 def x_velocity(out: np.ndarray, rp: np.ndarray) -> float:
     """Velocity along the reward direction at the end of the interval x h (n + 1) [m]."""
     v = out[O_VVX] * rp[RP_COS] + out[O_VVY] * rp[RP_SIN]
     return v * rp[RP_DT] * (out[O_N_STEPS] + 1.0)
 
 
-@njit
+@njit_callee
 def horizontal_speed(out: np.ndarray, rp: np.ndarray) -> float:
     """Horizontal vehicle speed at the end of the interval x h (n + 1) [m]."""
     return np.sqrt(out[O_VVX] ** 2 + out[O_VVY] ** 2) * rp[RP_DT] * (out[O_N_STEPS] + 1.0)
 
 
-@njit
+@njit_callee
 def displacement(out: np.ndarray, rp: np.ndarray) -> float:
     """Vehicle displacement during the interval along the reward direction [m]."""
     return out[O_DX] * rp[RP_COS] + out[O_DY] * rp[RP_SIN]
@@ -105,7 +105,7 @@ def get_reward(name: str) -> RewardSpec:
         raise ValueError(f"unknown reward {name!r}; valid: {', '.join(REWARDS)}") from None
 
 
-@njit
+@njit_callee
 def decision_reward(out: np.ndarray, rp: np.ndarray) -> float:
     """Reward of one decision [m]: the registered reward ``rp[RP_CODE]``, low-height scaling,
     non-finite values replaced by 0."""
@@ -123,7 +123,7 @@ def decision_reward(out: np.ndarray, rp: np.ndarray) -> float:
     return r
 
 
-@njit
+@njit_callee
 def crash_penalty(t: float, rp: np.ndarray) -> float:
     """Terminal reward [m] (<= 0) for a crash at episode time ``t`` [s]."""
     tp = rp[RP_PENALTY_TIME]

@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow._jit import njit
+from kitetow._jit import njit_callee
 from kitetow._rng import seed_states, uniform
 from kitetow.config.rl import ALGORITHM_NAMES
 from kitetow.rl.episode import random_index
@@ -144,7 +144,7 @@ def load_q(
 
 
 # ----------------------------------------------------------------------------- policies
-@njit
+@njit_callee
 def greedy(q: np.ndarray, s: int) -> int:
     """argmax_a q[s, a], ties to the lowest index."""
     best = 0
@@ -156,7 +156,7 @@ def greedy(q: np.ndarray, s: int) -> int:
     return best
 
 
-@njit
+@njit_callee
 def select(q: np.ndarray, s: int, eps: float, rng: np.ndarray) -> int:
     """Epsilon-greedy action in ``s``: one uniform draw decides, a second picks the random action."""
     if uniform(rng) < eps:
@@ -164,7 +164,7 @@ def select(q: np.ndarray, s: int, eps: float, rng: np.ndarray) -> int:
     return greedy(q, s)
 
 
-@njit
+@njit_callee
 def expected_value(q: np.ndarray, s: int, eps: float) -> float:
     """sum_a pi(a|s) q[s, a] for the epsilon-greedy policy (greedy = lowest-index argmax)."""
     n_a = q.shape[1]
@@ -187,7 +187,7 @@ def trace_capacity(gamma: float, lam: float, cutoff: float, n_pairs: int) -> int
     return int(min(n_pairs, max(2, math.floor(k) + 4)))
 
 
-@njit
+@njit_callee
 def _trace_bump(
     sa: int, tr_sa: np.ndarray, tr_val: np.ndarray, tr_pos: np.ndarray, tr_n: np.ndarray
 ) -> None:
@@ -212,7 +212,7 @@ def _trace_bump(
     tr_n[0] = n + 1
 
 
-@njit
+@njit_callee
 def _trace_apply(
     q: np.ndarray,
     visits: np.ndarray,
@@ -252,7 +252,7 @@ def _trace_apply(
     tr_n[0] = n
 
 
-@njit
+@njit_callee
 def trace_clear(tr_sa: np.ndarray, tr_pos: np.ndarray, tr_n: np.ndarray) -> None:
     """Delete every trace."""
     for i in range(tr_n[0]):
@@ -261,7 +261,7 @@ def trace_clear(tr_sa: np.ndarray, tr_pos: np.ndarray, tr_n: np.ndarray) -> None
 
 
 # ----------------------------------------------------------------------------- one step
-@njit
+@njit_callee
 def learn(
     q: np.ndarray,
     visits: np.ndarray,
@@ -294,7 +294,7 @@ def learn(
     return eta
 
 
-@njit
+@njit_callee
 def act_and_learn(
     q: np.ndarray,
     visits: np.ndarray,
@@ -324,7 +324,7 @@ def act_and_learn(
     return a, eps, eta
 
 
-@njit
+@njit_callee
 def learn_terminal(
     q: np.ndarray,
     visits: np.ndarray,

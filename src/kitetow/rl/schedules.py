@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow._jit import njit
+from kitetow._jit import njit_callee
 from kitetow.config import Config
 from kitetow.config.rl import ALGORITHM_NAMES
 
@@ -55,13 +55,13 @@ def exploration(
     return float(val) if np.ndim(t) == 0 else val
 
 
-@njit
+@njit_callee
 def lr_kernel(n: float, sp: np.ndarray) -> float:
     """Compiled eta(n) with the parameters of ``sp`` (``SP_*``)."""
     return sp[SP_LR0] / (1.0 + (n / sp[SP_LR_N0]) ** sp[SP_LR_POW])
 
 
-@njit
+@njit_callee
 def eps_kernel(t: float, sp: np.ndarray) -> float:
     """Compiled eps(t) with the parameters of ``sp`` (``SP_*``)."""
     tb = sp[SP_EPS_TB]

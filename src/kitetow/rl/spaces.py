@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow._jit import njit
+from kitetow._jit import njit, njit_callee
 from kitetow.config import Config
 from kitetow.physics.layout import S_IALPHA, S_IPSI, S_SINBETA
 
@@ -56,7 +56,7 @@ def flat_index(i_alpha: int, i_psi: int, i_beta: int, n_psi: int, n_beta: int) -
     return i_beta + n_beta * (i_psi + n_psi * i_alpha)
 
 
-@njit
+@njit_callee
 def observe_beta(s: np.ndarray, beta: float, edges: np.ndarray, n_psi: int) -> int:
     """Flat observation from the physics state ``s`` and the angle ``beta`` [rad] of its last step."""
     n_beta = edges.shape[0] - 1

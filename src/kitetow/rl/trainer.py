@@ -49,7 +49,7 @@ import numpy as np
 from numba import prange
 from numpy.typing import NDArray
 
-from kitetow._jit import njit, njit_parallel
+from kitetow._jit import njit, njit_callee, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
 from kitetow.physics.decision import (
@@ -328,7 +328,7 @@ BATCH_MIN_ENVS = BATCH_LANES
 
 
 # ----------------------------------------------------------------------------- the kernel
-@njit
+@njit_callee
 def _physics_round_serial(
     env_s: np.ndarray,
     p: np.ndarray,
