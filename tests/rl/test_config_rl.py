@@ -40,7 +40,8 @@ def test_paper_defaults() -> None:
 
 def test_unknown_algorithm_names_the_key() -> None:
     with pytest.raises(
-        ConfigError, match=r"sarsa.algorithm = 'ql'.*valid: sarsa, expected_sarsa, sarsa_lambda"
+        ConfigError,
+        match=r"sarsa.algorithm = 'ql'.*valid: sarsa, expected_sarsa, sarsa_lambda, q_learning",
     ):
         _parse({"sarsa": {"algorithm": "ql"}})
 

@@ -8,6 +8,7 @@ import pytest
 from kitetow.config.rl import ALGORITHM_NAMES
 from kitetow.rl.sarsa import (
     ALGO_EXPECTED_SARSA,
+    ALGO_Q_LEARNING,
     ALGO_SARSA,
     ALGO_SARSA_LAMBDA,
     ALGORITHMS,
@@ -27,8 +28,8 @@ def eta(n: float) -> float:
 
 def test_registry() -> None:
     assert tuple(ALGORITHMS) == ALGORITHM_NAMES
-    with pytest.raises(ValueError, match="valid: sarsa, expected_sarsa, sarsa_lambda"):
-        algorithm_code("q_learning")
+    with pytest.raises(ValueError, match="valid: sarsa, expected_sarsa, sarsa_lambda, q_learning"):
+        algorithm_code("ql")
 
 
 def test_init_q_is_seeded_and_noisy() -> None:
@@ -87,6 +88,21 @@ def test_expected_sarsa_update_by_hand() -> None:
     expected = (1 - eps) * 4.0 + eps * (1.0 + 4.0 + 4.0) / 3
     assert ag.q[0, s0a0] == pytest.approx(eta(1) * (2.0 + expected), rel=1e-13)
     assert ag.visits[1, a] == 1
+
+
+def test_q_learning_bootstraps_on_the_greedy_value() -> None:
+    # eps = 1: the behaviour is uniform, but the target is max_a Q(S_1, a) whatever was chosen
+    ag = TabularAgent(2, 3, make_params(eps0=1.0, t_b=1e18, algorithm=ALGO_Q_LEARNING), seed=4)
+    ag.q[:] = [[0.0, 0.0, 0.0], [1.0, 7.0, 4.0]]
+    a0 = ag.act(0)
+    ag.act(1, r_prev=2.0)
+    assert ag.q[0, a0] == pytest.approx(eta(1) * (2.0 + 7.0), rel=1e-13)
+    # with SARSA the same draws bootstrap on the chosen action instead
+    sa = TabularAgent(2, 3, make_params(eps0=1.0, t_b=1e18, algorithm=ALGO_SARSA), seed=4)
+    sa.q[:] = [[0.0, 0.0, 0.0], [1.0, 7.0, 4.0]]
+    assert sa.act(0) == a0
+    a1 = sa.act(1, r_prev=2.0)
+    assert sa.q[0, a0] == pytest.approx(eta(1) * (2.0 + [1.0, 7.0, 4.0][a1]), rel=1e-13)
 
 
 def test_sarsa_lambda_traces_by_hand() -> None:

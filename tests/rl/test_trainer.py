@@ -264,7 +264,7 @@ def test_initial_controls_must_be_on_the_grid() -> None:
 
 
 def test_variants_run(trainer: Trainer) -> None:
-    for algo in ("expected_sarsa", "sarsa_lambda"):
+    for algo in ("expected_sarsa", "sarsa_lambda", "q_learning"):
         tr = Trainer(small_config(sarsa={"algorithm": algo}))
         st = tr.init_state(0)
         m = _run(tr, st)

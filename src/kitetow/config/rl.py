@@ -19,7 +19,7 @@ from kitetow.constants import DEG
 #: Rewards registered in :mod:`kitetow.rl.rewards` (same order as their codes).
 REWARD_NAMES: tuple[str, ...] = ("x_velocity", "horizontal_speed", "displacement")
 #: Learners registered in :mod:`kitetow.rl.sarsa` (same order as their codes).
-ALGORITHM_NAMES: tuple[str, ...] = ("sarsa", "expected_sarsa", "sarsa_lambda")
+ALGORITHM_NAMES: tuple[str, ...] = ("sarsa", "expected_sarsa", "sarsa_lambda", "q_learning")
 
 
 class ObservationConfig(StrictModel):
@@ -103,7 +103,8 @@ class SarsaConfig(StrictModel):
     """
 
     algorithm: str = Field(
-        "sarsa", description="learner: 'sarsa' (paper), 'expected_sarsa' or 'sarsa_lambda' [-]"
+        "sarsa",
+        description="learner: 'sarsa' (paper), 'expected_sarsa', 'sarsa_lambda' or 'q_learning' [-]",
     )
     q0: float = Field(3000.0, description="optimistic initial Q value [reward units = m]")
     q0_noise: float = Field(

@@ -18,7 +18,9 @@ implement the **update order of the paper's code** (spec 3.5, "Update order"):
    * ``expected_sarsa``: ``B_t = sum_a pi(a | S_t) Q(S_t, a)`` under the epsilon-greedy policy
      with the same ``eps(t)`` (greedy = lowest-index argmax);
    * ``sarsa_lambda``: as ``sarsa``, but the TD error ``delta`` is applied to every pair with an
-     eligibility trace (below).
+     eligibility trace (below);
+   * ``q_learning`` (off-policy, the original code's ``ql``): ``B_t = max_a Q(S_t, a)``; the
+     behaviour stays epsilon-greedy.
 
 3. Simulate the decision, get ``R_t`` and ``S_{t+1}`` (done by the caller).
 4. If the episode ended: ``Q(S_t, A_t) += eta(n_before) [R_t + gamma R_term - Q(S_t, A_t)]``
@@ -70,11 +72,13 @@ from kitetow.rl.schedules import (
 ALGO_SARSA = 0
 ALGO_EXPECTED_SARSA = 1
 ALGO_SARSA_LAMBDA = 2
+ALGO_Q_LEARNING = 3
 #: Registered learners: name -> code (the position in kitetow.config.rl.ALGORITHM_NAMES).
 ALGORITHMS: dict[str, int] = {
     "sarsa": ALGO_SARSA,
     "expected_sarsa": ALGO_EXPECTED_SARSA,
     "sarsa_lambda": ALGO_SARSA_LAMBDA,
+    "q_learning": ALGO_Q_LEARNING,
 }
 if tuple(ALGORITHMS) != ALGORITHM_NAMES:  # pragma: no cover - guarded by tests
     raise RuntimeError(f"ALGORITHM_NAMES {ALGORITHM_NAMES} != registry {tuple(ALGORITHMS)}")
@@ -280,7 +284,12 @@ def learn(
     """The delayed update of (s0, a0) after (s1, a1) was chosen with ``eps1``; returns its eta."""
     algo = int(sp[SP_ALGO])
     gamma = sp[SP_GAMMA]
-    boot = expected_value(q, s1, eps1) if algo == ALGO_EXPECTED_SARSA else q[s1, a1]
+    if algo == ALGO_EXPECTED_SARSA:
+        boot = expected_value(q, s1, eps1)
+    elif algo == ALGO_Q_LEARNING:
+        boot = q[s1, greedy(q, s1)]
+    else:
+        boot = q[s1, a1]
     delta = r0 + gamma * boot - q[s0, a0]
     eta = lr_kernel(float(visits[s0, a0]), sp)
     if algo == ALGO_SARSA_LAMBDA:
