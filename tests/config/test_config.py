@@ -87,9 +87,13 @@ def test_config_is_frozen_and_replace_validates() -> None:
 def _all_fields() -> list[tuple[str, str, str]]:
     """(section.key, description, annotation) of every leaf field of the default tree."""
     rows = []
+    from kitetow.config.reference import OPTIONAL_SECTIONS
+
     c = Config()
     for section_name in Config.model_fields:
         section = getattr(c, section_name)
+        if section is None:  # an optional section: its model's fields
+            section = OPTIONAL_SECTIONS[section_name]()
         for name, info in getattr(type(section), "model_fields", {}).items():
             if name == "kind":
                 continue

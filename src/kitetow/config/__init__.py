@@ -16,10 +16,19 @@ from pathlib import Path
 from typing import Any
 
 import tomli_w
-from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
+from pydantic import (
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 from pydantic_core import PydanticCustomError
 
 from kitetow.config.base import KEY_ERROR, ConfigError, StrictModel, format_validation_error
+from kitetow.config.deeprl import DeepRLConfig
 from kitetow.config.physics import (
     AeroConfig,
     AtmosphereConfig,
@@ -58,6 +67,7 @@ __all__ = [
     "ConfigError",
     "ConstantWindConfig",
     "ControlConfig",
+    "DeepRLConfig",
     "EpisodeConfig",
     "EvaluateConfig",
     "GriddedWindConfig",
@@ -101,6 +111,16 @@ class Config(StrictModel):
     sarsa: SarsaConfig = SarsaConfig()
     train: TrainConfig = TrainConfig()
     evaluate: EvaluateConfig = EvaluateConfig()
+    deeprl: DeepRLConfig | None = None
+
+    @model_serializer(mode="wrap")
+    def _omit_absent_deeprl(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """Leave ``deeprl`` out of the dump when it is not set: a tabular run's configuration
+        (file, hash, checkpoint compatibility) is the same as before the section existed."""
+        data: dict[str, Any] = handler(self)
+        if data.get("deeprl", 0) is None:
+            del data["deeprl"]
+        return data
 
     @field_validator("wind")
     @classmethod

@@ -11,7 +11,16 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from kitetow.config import Config
+from kitetow.config import Config, DeepRLConfig
+
+#: Sections that are absent unless a file has them, with the defaults of their keys.
+OPTIONAL_SECTIONS: dict[str, type[BaseModel]] = {"deeprl": DeepRLConfig}
+OPTIONAL_NOTES: dict[str, str] = {
+    "deeprl": (
+        "Optional: present only in the configuration of a deep-RL run (`kitetow deeprl "
+        "train`, see `docs/deeprl.md`); the defaults below apply to the keys it leaves out."
+    ),
+}
 
 
 def _fmt(value: Any) -> str:
@@ -48,6 +57,9 @@ def reference_markdown() -> str:
     c = Config()
     for name in Config.model_fields:
         section = getattr(c, name)
+        optional = section is None and name in OPTIONAL_SECTIONS
+        if optional:
+            section = OPTIONAL_SECTIONS[name]()
         if not isinstance(section, BaseModel):
             continue
         doc = (type(section).__doc__ or "").strip().splitlines()[0]
@@ -56,6 +68,10 @@ def reference_markdown() -> str:
             "",
             doc,
             "",
+        ]
+        if optional:
+            lines += [OPTIONAL_NOTES[name], ""]
+        lines += [
             "| key | default | meaning [unit] |",
             "|---|---|---|",
         ]

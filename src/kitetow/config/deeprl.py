@@ -1,0 +1,155 @@
+"""Configuration of the deep-RL baselines (stable-baselines3 on the Gymnasium environment).
+
+The section ``[deeprl]`` is optional: a configuration without it is a tabular SARSA run, and
+its dump (and hence :func:`kitetow.rl.trainer.config_hash`) is the same as before the section
+existed. The algorithm-specific ``kwargs`` are checked against the stable-baselines3 class
+when a run starts (:func:`kitetow.deeprl.algos.check_kwargs`), because this layer may not
+import the optional extra.
+
+The Box feature names are listed here (:data:`BOX_FEATURE_NAMES`) because the configuration
+may not import :mod:`kitetow.env`; the tests check they are the environment's.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from kitetow.config.base import KEY_ERROR, StrictModel
+
+#: Algorithms of :mod:`kitetow.deeprl.algos` and the action spaces each accepts.
+ALGO_ACTIONS: dict[str, tuple[str, ...]] = {
+    "dqn": ("discrete",),
+    "ppo": ("discrete", "box"),
+    "sac": ("box",),
+    "td3": ("box",),
+}
+#: Features of the environment's Box observation (:data:`kitetow.env.BOX_FEATURES`).
+BOX_FEATURE_NAMES: tuple[str, ...] = (
+    "alpha", "psi", "beta", "kite_height", "kite_x_rel", "kite_y_rel", "kite_vx", "kite_vy",
+    "kite_vz", "vehicle_vx", "vehicle_vy", "time",
+)  # fmt: skip
+#: Arguments of the stable-baselines3 classes that other keys of the section set.
+RESERVED_KWARGS: dict[str, str] = {
+    "policy": "the policy is always 'MlpPolicy'",
+    "env": "the environments are made from the configuration",
+    "seed": "set the top-level seed",
+    "learning_rate": "set deeprl.learning_rate",
+    "gamma": "set deeprl.gamma",
+    "device": "runs are on the CPU",
+    "verbose": "progress is shown by kitetow",
+    "tensorboard_log": "metrics are written into the run directory",
+    "_init_setup_model": "internal to stable-baselines3",
+}
+
+
+class DeepRLConfig(StrictModel):
+    """Deep-RL baseline with stable-baselines3: algorithm, budget, networks, optimiser."""
+
+    algo: Literal["dqn", "ppo", "sac", "td3"] = Field(
+        "ppo", description="algorithm: 'dqn' (Discrete actions), 'ppo', 'sac' or 'td3' (Box) [-]"
+    )
+    action: Literal["discrete", "box"] | None = Field(
+        None,
+        description=(
+            "action space: 'discrete' (the paper's 9 actions) or 'box'; default: 'box' for sac "
+            "and td3, 'discrete' otherwise [-]"
+        ),
+    )
+    observation: Literal["discrete", "box"] = Field(
+        "box",
+        description="'box': continuous features; 'discrete': the paper's 792 states, one-hot [-]",
+    )
+    features: tuple[str, ...] | None = Field(
+        None,
+        description=(
+            "Box features in order (names of docs/env.md); default alpha, psi, beta; box only [-]"
+        ),
+    )
+    total_decisions: int = Field(
+        1_000_000,
+        gt=0,
+        description=(
+            "training budget summed over the environments; an on-policy run finishes its last "
+            "rollout [decisions]"
+        ),
+    )
+    n_envs: int = Field(1, ge=1, description="environments stepped in lockstep [-]")
+    net_arch: tuple[int, ...] = Field(
+        (64, 64), min_length=1, description="hidden layer widths of every network [units]"
+    )
+    learning_rate: float = Field(3e-4, gt=0, description="optimiser step size [-]")
+    gamma: float = Field(0.99, ge=0, le=1, description="discount factor per decision [-]")
+    checkpoint_every_decisions: int = Field(
+        50_000, ge=1, description="decisions between atomic checkpoints [decisions]"
+    )
+    torch_threads: int = Field(
+        1, ge=1, description="torch intra-op threads (1: results independent of the machine) [-]"
+    )
+    kwargs: dict[str, Any] = Field(
+        default_factory=dict,
+        description=(
+            "further keyword arguments of the stable-baselines3 class, e.g. n_steps, "
+            "batch_size, buffer_size (checked against its signature when the run starts)"
+        ),
+    )
+
+    @field_validator("net_arch")
+    @classmethod
+    def _positive_widths(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(w < 1 for w in v):
+            raise ValueError(f"layer widths {list(v)}: every width must be >= 1")
+        return v
+
+    @field_validator("features")
+    @classmethod
+    def _known_features(cls, v: tuple[str, ...] | None) -> tuple[str, ...] | None:
+        if v is None:
+            return v
+        unknown = [f for f in v if f not in BOX_FEATURE_NAMES]
+        if unknown or not v:
+            raise ValueError(
+                f"unknown features {unknown}; valid: {', '.join(BOX_FEATURE_NAMES)}"
+                if unknown
+                else "need at least one feature"
+            )
+        if len(set(v)) != len(v):
+            raise ValueError(f"features {list(v)}: each feature at most once")
+        return v
+
+    @field_validator("kwargs")
+    @classmethod
+    def _not_reserved(cls, v: dict[str, Any]) -> dict[str, Any]:
+        for key, value in v.items():
+            if key in RESERVED_KWARGS:
+                raise PydanticCustomError(
+                    KEY_ERROR,
+                    "{key} = {value}: not allowed in deeprl.kwargs; {why}",
+                    {"key": f"deeprl.kwargs.{key}", "value": repr(value),
+                     "why": RESERVED_KWARGS[key]},
+                )  # fmt: skip
+        return v
+
+    @model_validator(mode="after")
+    def _consistent(self) -> DeepRLConfig:
+        if self.action is not None and self.action not in ALGO_ACTIONS[self.algo]:
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: algo {algo} needs {need}",
+                {"key": "deeprl.action", "value": repr(self.action), "algo": repr(self.algo),
+                 "need": " or ".join(repr(a) for a in ALGO_ACTIONS[self.algo])},
+            )  # fmt: skip
+        if self.features is not None and self.observation != "box":
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: features are only used with deeprl.observation = 'box'",
+                {"key": "deeprl.features", "value": list(self.features)},
+            )
+        return self
+
+    @property
+    def action_kind(self) -> str:
+        """The action space, ``action`` or the algorithm's default (``"discrete"``/``"box"``)."""
+        return self.action if self.action is not None else ALGO_ACTIONS[self.algo][0]
