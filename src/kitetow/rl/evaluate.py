@@ -45,6 +45,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
+from typing import Protocol as TypingProtocol
 
 import numpy as np
 import xarray as xr
@@ -712,11 +713,12 @@ def _chunks(lo: int, hi: int, size: int) -> list[tuple[int, int]]:
     return [(a, min(hi, a + size)) for a in range(lo, hi, size)]
 
 
-def _test_episodes(
+def episode_streams(
     config: Config, n_ep: int, seed: int, protocol: str, wind: Any
 ) -> tuple[NDArray[np.float64], NDArray[np.uint64], NDArray[np.uint64], float]:
     """Initial-condition vector, environment and policy streams of ``n_ep`` test episodes,
-    and the flow-time offset range [s]."""
+    and the flow-time offset range [s]: the definition of the test episodes, shared by every
+    evaluation (also by the deep-RL one, :mod:`kitetow.deeprl.evaluate`)."""
     if protocol not in ("random", "paper"):
         raise ValueError(f"protocol = {protocol!r}; valid: random, paper")
     offset = flow_period(wind) if protocol == "random" else 0.0
@@ -725,9 +727,10 @@ def _test_episodes(
     return ic, seed_states(env_ss, n_ep), seed_states(pol_ss, n_ep), offset
 
 
-def _defaults(
+def eval_defaults(
     config: Config, duration: float | None, seed: int | None, wind: Any
 ) -> tuple[float, int, Any]:
+    """Episode length [s], seed and wind source of an evaluation, with their defaults."""
     from kitetow.rl.trainer import prefer_passive_wait
 
     t_ep = config.evaluate.duration if duration is None else float(duration)
@@ -794,13 +797,13 @@ def evaluate(
         raise ValueError(f"n_episodes = {n_ep}: must be >= 1")
     if every < 1:
         raise ValueError(f"every = {every}: must be >= 1 decision")
-    t_ep, seed, wind = _defaults(config, duration, seed, wind)
-    ic, env_rng, pol_rng, offset = _test_episodes(config, n_ep, seed, protocol, wind)
+    t_ep, seed, wind = eval_defaults(config, duration, seed, wind)
+    ic, env_rng, pol_rng, offset = episode_streams(config, n_ep, seed, protocol, wind)
     recs = run_episodes(
         config, policy, wind, ic, env_rng, pol_rng, t_ep, every=every, chunk=chunk,
         progress=progress,
     )  # fmt: skip
-    return _to_dataset(
+    return records_dataset(
         config, policy, wind, recs, seed=seed, protocol=protocol, duration=t_ep,
         every=every, offset_range=offset,
     )  # fmt: skip
@@ -842,24 +845,34 @@ def flight_episode(
         raise ValueError(f"episode = {episode}: must be >= 0")
     if not (math.isfinite(sample_interval) and sample_interval > 0):
         raise ValueError(f"sample_interval = {sample_interval}: must be a positive time [s]")
-    t_ep, seed, wind = _defaults(config, duration, seed, wind)
-    ic, env_rng, pol_rng, offset = _test_episodes(config, episode + 1, seed, protocol, wind)
+    t_ep, seed, wind = eval_defaults(config, duration, seed, wind)
+    ic, env_rng, pol_rng, offset = episode_streams(config, episode + 1, seed, protocol, wind)
     dt_dec = config.control.decision_interval
     n_sub = int(pack(config, duration=t_ep).p[P_N_SUB])
     fine = min(max(1, round(dt_dec / sample_interval)), n_sub)
     recs = run_episodes(
         config, policy, wind, ic, env_rng[episode:], pol_rng[episode:], t_ep, fine=fine
     )
-    return _to_dataset(
+    return records_dataset(
         config, policy, wind, recs, seed=seed, protocol=protocol, duration=t_ep, every=0,
         offset_range=offset, first_episode=episode,
         sample_interval=dt_dec / fine,
     )  # fmt: skip
 
 
-def _to_dataset(
+class PolicyInfo(TypingProtocol):
+    """What an evaluation dataset records of its policy (:class:`Policy` has it)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def kind(self) -> str: ...
+    def describe(self) -> dict[str, Any]: ...
+
+
+def records_dataset(
     config: Config,
-    policy: Policy,
+    policy: PolicyInfo,
     wind: Any,
     recs: EpisodeRecords,
     *,
@@ -871,6 +884,7 @@ def _to_dataset(
     first_episode: int = 0,
     sample_interval: float | None = None,
 ) -> xr.Dataset:
+    """The evaluation dataset of :func:`evaluate` from the raw records of the episodes."""
     from kitetow.rl.trainer import config_hash
 
     space = ObservationSpace.from_config(config)
