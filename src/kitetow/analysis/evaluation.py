@@ -21,6 +21,11 @@ fractions of the budget, :func:`select_snapshot` rolls out each greedy snapshot 
 the fewest crashes, then the largest median distance. The ``learned`` policy is that table
 (:func:`learned_q`); without a selection it is the final table, as in the paper.
 
+**Deep-RL runs** (a ``[deeprl]`` section, :mod:`kitetow.deeprl`): ``learned`` is the run's
+stable-baselines3 model, flown on the same test episodes by
+:func:`kitetow.deeprl.evaluate.evaluate_deep`; the baselines, distilled tables and Q table
+files work as for a tabular run, ``mixed`` (which needs a Q table) is refused.
+
 An evaluation file is reused when it was made with the same policy, seed, episodes, length,
 protocol and configuration (so an interrupted pipeline continues where it stopped).
 """
@@ -40,6 +45,8 @@ from numpy.typing import NDArray
 
 from kitetow.config import Config
 from kitetow.constants import DEG
+from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep, load_deep_policy
+from kitetow.physics.decision import N_ACTIONS
 from kitetow.rl.distill import (
     AlphaRule,
     DistilledPolicy,
@@ -56,6 +63,7 @@ from kitetow.rl.evaluate import (
     summary,
 )
 from kitetow.rl.sarsa import load_q
+from kitetow.rl.spaces import ObservationSpace
 from kitetow.rl.trainer import Trainer, TrainerState, config_hash
 from kitetow.runs import load_q_table, load_run_config
 
@@ -381,7 +389,9 @@ def _q_hash(q: NDArray[np.float64] | None) -> str | None:
     return hashlib.sha256(np.ascontiguousarray(q, dtype=np.float64).tobytes()).hexdigest()
 
 
-def _matches(ds: xr.Dataset, policy: Policy, settings: EvalSettings, config: Config) -> bool:
+def _matches(
+    ds: xr.Dataset, policy: Policy | DeepPolicy, settings: EvalSettings, config: Config
+) -> bool:
     a = ds.attrs
     return (
         a.get("q_sha256") == _q_hash(policy.q)
@@ -397,7 +407,7 @@ def _matches(ds: xr.Dataset, policy: Policy, settings: EvalSettings, config: Con
 
 def evaluate_policy(
     run_dir: str | Path,
-    policy: Policy,
+    policy: Policy | DeepPolicy,
     settings: EvalSettings,
     *,
     config: Config | None = None,
@@ -405,7 +415,10 @@ def evaluate_policy(
     progress: Callable[[int, int], None] | None = None,
     reuse: bool = True,
 ) -> xr.Dataset:
-    """Evaluate ``policy`` on the run's test episodes; store ``eval/<name>.nc`` (or reuse it)."""
+    """Evaluate ``policy`` on the run's test episodes; store ``eval/<name>.nc`` (or reuse it).
+
+    A :class:`~kitetow.deeprl.evaluate.DeepPolicy` flies the same test episodes through
+    :func:`kitetow.deeprl.evaluate.evaluate_deep`."""
     config = load_run_config(run_dir) if config is None else config
     path = eval_path(run_dir, policy.name)
     if reuse and path.exists():
@@ -416,7 +429,8 @@ def evaluate_policy(
         if old is not None and _matches(old, policy, settings, config):
             return old
     q_hash = _q_hash(policy.q)
-    ds = evaluate(
+    fly: Callable[..., xr.Dataset] = evaluate_deep if isinstance(policy, DeepPolicy) else evaluate
+    ds = fly(
         config, policy, n_episodes=settings.episodes, duration=settings.duration,
         seed=settings.seed, protocol=settings.protocol, wind=wind, every=settings.every,
         progress=progress,
@@ -469,14 +483,39 @@ def evaluate_run(
     say = log if log is not None else (lambda _m: None)
     config = load_run_config(run_dir)
     settings = EvalSettings.from_config(config) if settings is None else settings
-    q = learned_q(run_dir)
+    deep = config.deeprl is not None
+    if deep:
+        for spec in policies:
+            if spec == "mixed":
+                raise ValueError(
+                    f"{run_dir}: policy 'mixed' needs a Q table; a deep-RL run has none (valid: "
+                    "learned, distilled, random, fixed, or a file)"
+                )
+        space = ObservationSpace.from_config(config)
+        q = np.zeros((space.n_states, N_ACTIONS))  # only the shape, for Q table files
+    else:
+        q = learned_q(run_dir)
     if wind is None:
         from kitetow.wind import make_wind
 
         wind = make_wind(config.wind)
     out: dict[str, xr.Dataset] = {}
+    deep_policy: DeepPolicy | None = None
 
-    def run(policy: Policy) -> xr.Dataset:
+    def learned() -> Policy | DeepPolicy:
+        nonlocal deep_policy
+        if not deep:
+            return Policy.learned(q)
+        if deep_policy is None:
+            deep_policy = load_deep_policy(run_dir)
+        return deep_policy
+
+    def build(spec: str) -> Policy | DeepPolicy:
+        if spec == "learned":
+            return learned()
+        return build_policy(spec, config, q, distilled, settings.switch_time, source=source)
+
+    def run(policy: Policy | DeepPolicy) -> xr.Dataset:
         prog = progress_factory(policy.name) if progress_factory is not None else None
         ds = evaluate_policy(run_dir, policy, settings, config=config, wind=wind, progress=prog)
         s = summary(ds)
@@ -488,16 +527,18 @@ def evaluate_run(
 
     distilled = None if refit else load_run_distilled(run_dir)
     for spec in policies:  # every file and name is checked before the first evaluation
-        if spec not in ("distilled", "mixed"):
-            build_policy(spec, config, q, distilled, settings.switch_time, source=source)
+        if spec not in ("distilled", "mixed", "learned"):
+            build(spec)
+    if "learned" in policies:
+        learned()  # the model (or Q table) is read before the first evaluation too
     need_table = any(p in ("distilled", "mixed") for p in policies)
     if need_table and distilled is None:
-        out["learned"] = run(Policy.learned(q))
+        out["learned"] = run(learned())
         distilled = fit_from_evaluation(out["learned"], method=fit_method)
         paths = save_distilled(run_dir, distilled)
         say(f"distilled table -> {paths[0]}")
     for spec in policies:
-        pol = build_policy(spec, config, q, distilled, settings.switch_time, source=source)
+        pol = build(spec)
         if pol.name in out:
             continue
         out[pol.name] = run(pol)

@@ -1,0 +1,553 @@
+"""Deep-RL run directories: create, train with checkpoints, resume, read back.
+
+A deep-RL run directory is laid out like a SARSA run (:mod:`kitetow.runs`), so the same
+loaders read its configuration and metrics::
+
+    config.toml              the resolved configuration, with its [deeprl] section
+    meta.json                seed, package versions (torch, stable-baselines3), git revision, ...
+    status.json              "running" | "interrupted" | "complete", decisions, episodes, times
+    checkpoint.json          the latest checkpoint: decisions, episodes, metrics parts, files
+    checkpoints/model_N.zip  the stable-baselines3 model after N decisions
+    checkpoints/replay_N.pkl its replay buffer (DQN, SAC, TD3)
+    metrics/part_NNNNN.npz   per-episode metrics, the columns of a SARSA run + ``wall_time``
+    model.zip                the final model
+    summary.json             final numbers (episodes, decisions/s, moving averages)
+
+A checkpoint is written every ``deeprl.checkpoint_every_decisions`` decisions: first the
+metrics part of the episodes since the last one, then the model and the replay buffer under
+new names, then ``checkpoint.json`` (atomically) naming them, and only then are the files of
+the previous checkpoint removed. A run killed at any moment therefore resumes from a complete
+checkpoint; metrics parts written after it are deleted on resume and their decisions run again.
+
+A resumed run continues the decision count (stable-baselines3 ``load`` and
+``learn(reset_num_timesteps=False)``) with fresh episodes: the environments are reset, seeded
+from the run's seed and the decision count. It is reproducible, but not bit-identical to an
+uninterrupted run (the environments' mid-episode states are not saved).
+
+SIGINT (Ctrl-C) and SIGTERM are caught: training stops at the next decision, a checkpoint is
+written and :func:`train_deep_run` returns with status ``"interrupted"``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shlex
+import signal
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kitetow.config import Config
+from kitetow.deeprl.algos import (
+    OFF_POLICY,
+    deeprl_section,
+    load_model,
+    make_model,
+    sb3,
+)
+from kitetow.deeprl.envs import make_sb3_vec_env
+from kitetow.rl.episode import FLOAT_COLUMNS, INT_COLUMNS
+from kitetow.rl.trainer import atomic_savez, fsync_dir
+from kitetow.runs import (
+    CONFIG_FILE,
+    METRICS_DIR,
+    STATUS_FILE,
+    RunError,
+    RunResult,
+    check_run_dir,
+    create_run,
+    load_metrics,
+    load_run_config,
+    threading_is_main,
+)
+
+RUN_FORMAT = "kitetow-deeprl-run-1"
+CHECKPOINT_JSON = "checkpoint.json"
+CHECKPOINT_DIR = "checkpoints"
+MODEL_FILE = "model.zip"
+#: Per-episode metric columns: those of a SARSA run, then the wall time.
+WALL_TIME_COLUMN = ("wall_time", "wall-clock time of the run at the end of the episode [s]")
+
+
+# ----------------------------------------------------------------------------- small helpers
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(data, f, indent=2, sort_keys=True)
+        f.write("\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    fsync_dir(path.parent)
+
+
+def _read_json(path: Path, what: str) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as err:
+        raise RunError(f"{path}: damaged or not {what} ({err})") from None
+    if not isinstance(data, dict):
+        raise RunError(f"{path}: damaged or not {what} (not a JSON object)")
+    return data
+
+
+def _now() -> str:
+    import datetime as _dt
+
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+def is_deep_run(run_dir: str | Path) -> bool:
+    """True if ``run_dir`` holds a run whose configuration has a ``[deeprl]`` section."""
+    path = Path(run_dir) / CONFIG_FILE
+    if not path.exists():
+        return False
+    return load_run_config(run_dir).deeprl is not None
+
+
+def resume_hint(run_dir: str | Path) -> str:
+    """The command that continues the deep-RL run in ``run_dir``."""
+    return shlex.join(["kitetow", "deeprl", "train", "--resume", str(run_dir)])
+
+
+def check_deep_run_dir(out: str | Path, option: str = "--out") -> Path:
+    """:func:`kitetow.runs.check_run_dir`, also refusing a directory with a deep checkpoint."""
+    out = Path(out)
+    if (out / CHECKPOINT_JSON).exists():
+        raise RunError(f"{out}: already holds a run; continue it with: {resume_hint(out)}")
+    try:
+        return check_run_dir(out, option)
+    except RunError:
+        raise RunError(
+            f"{out}: already holds a run; continue it with: {resume_hint(out)}"
+        ) from None
+
+
+def check_deep_inputs(config: Config) -> None:
+    """Every check of a deep-RL run before it writes anything: the section is present, the
+    extra installed, ``deeprl.kwargs`` accepted by the algorithm (a model is built on one
+    environment, which also builds the wind and compiles the step)."""
+    dc = deeprl_section(config)
+    venv = make_sb3_vec_env(
+        config, 1, config.seed, dc.action_kind, dc.observation, features=dc.features
+    )
+    try:
+        make_model(config, venv)
+    finally:
+        venv.close()
+
+
+def create_deep_run(config: Config, out: Path, command: list[str] | None = None) -> Path:
+    """Make the run directory ``out`` (config, metadata) for a deep-RL run of ``config``."""
+    deeprl_section(config)
+    check_deep_run_dir(out, "run directory")
+    create_run(config, out, command)
+    meta_path = out / "meta.json"
+    meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    meta["format"] = RUN_FORMAT
+    for name in ("torch", "stable-baselines3", "gymnasium"):
+        try:
+            meta["versions"][name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            meta["versions"][name] = "not installed"
+    _write_json(meta_path, meta)
+    return out
+
+
+# ----------------------------------------------------------------------------- signals
+class _StopFlag:
+    """Set by SIGINT/SIGTERM; the callback checks it at every decision."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.stop = False
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.signum = signum
+        self.stop = True
+
+
+@contextmanager
+def _catch_signals(flag: _StopFlag) -> Iterator[None]:
+    old = {}
+    if threading_is_main():
+        old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+# ----------------------------------------------------------------------------- metrics
+class _EpisodeLog:
+    """Per-episode metrics of the environments, in the columns of a SARSA run.
+
+    ``return`` is the sum of the environment's float64 reward terms (``reward_decision`` +
+    ``reward_crash``); ``eps`` and ``eta`` (tabular schedules) are NaN and ``n_fallback`` is
+    -1 (not reported by the environment)."""
+
+    def __init__(self, n_envs: int, episodes: int) -> None:
+        self.ret = np.zeros(n_envs)
+        self.length = np.zeros(n_envs, dtype=np.int64)
+        self.y0 = np.zeros(n_envs)
+        self.episodes = episodes
+        self.rows: list[tuple[Any, ...]] = []
+
+    def step(
+        self, infos: list[dict[str, Any]], dones: Any, decisions: int, wall: float
+    ) -> list[float]:
+        """Account one step of every environment; returns the distances [m] of the episodes
+        that ended with it."""
+        ended = []
+        for i, info in enumerate(infos):
+            self.ret[i] += float(info["reward_decision"]) + float(info["reward_crash"])
+            self.length[i] += 1
+            if self.length[i] == 1:
+                self.y0[i] = float(info["vehicle_y"]) - float(info["vehicle_dy"])
+            if not dones[i]:
+                continue
+            status = info["status"]
+            x = float(info["vehicle_x"])
+            t = float(info["time"])
+            self.rows.append(
+                (
+                    float(self.ret[i]), float(info["distance"]), x, float(info["vehicle_y"]),
+                    x - float(info["distance"]), float(self.y0[i]), t,
+                    t if status == "crashed" else math.nan, math.nan, math.nan,
+                    int(self.length[i]), int(status == "crashed"), int(status == "nonfinite"),
+                    -1, i, self.episodes, int(decisions), wall,
+                )
+            )  # fmt: skip
+            ended.append(float(info["distance"]))
+            self.episodes += 1
+            self.ret[i] = 0.0
+            self.length[i] = 0
+        return ended
+
+    def take(self) -> dict[str, NDArray[Any]]:
+        """The rows logged since the last call, as metric columns."""
+        names = [n for n, _ in FLOAT_COLUMNS] + [n for n, _ in INT_COLUMNS] + [WALL_TIME_COLUMN[0]]
+        ints = {n for n, _ in INT_COLUMNS}
+        cols = list(zip(*self.rows, strict=True)) if self.rows else [()] * len(names)
+        out = {
+            n: np.asarray(c, dtype=np.int64 if n in ints else np.float64)
+            for n, c in zip(names, cols, strict=True)
+        }
+        self.rows = []
+        return out
+
+
+# ----------------------------------------------------------------------------- progress
+class _Progress:
+    """Rich progress bar (or nothing) of a deep-RL run."""
+
+    def __init__(self, enabled: bool, total: int, completed: int, window: int) -> None:
+        self._bar: Any = None
+        self._task: Any = None
+        self.total, self.completed, self.window = total, completed, window
+        if enabled:
+            from rich.progress import (
+                BarColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self._bar = Progress(
+                TextColumn("[bold]deeprl[/bold]"),
+                BarColumn(),
+                TextColumn("{task.percentage:>5.1f}%"),
+                TextColumn("ep {task.fields[episodes]}"),
+                TextColumn("{task.fields[rate]} dec/s"),
+                TextColumn("MA{task.fields[window]} dist {task.fields[ma]} m"),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+                refresh_per_second=2,
+            )
+
+    def __enter__(self) -> _Progress:
+        if self._bar is not None:
+            self._bar.__enter__()
+            self._task = self._bar.add_task(
+                "deeprl", total=self.total, completed=self.completed, episodes=0, rate="-",
+                ma="-", window=self.window,
+            )  # fmt: skip
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)
+
+    def update(self, decisions: int, episodes: int, rate: float, ma: float | None) -> None:
+        if self._bar is not None:
+            self._bar.update(
+                self._task, completed=decisions, episodes=episodes, rate=f"{rate:.3g}",
+                ma="-" if ma is None else f"{ma:.0f}",
+            )  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- checkpoints
+@dataclass
+class Checkpoint:
+    """What ``checkpoint.json`` records: decisions and episodes done, metrics parts covered,
+    wall time [s] so far, and the model / replay-buffer files (relative to the run)."""
+
+    decisions: int
+    episodes: int
+    n_parts: int
+    wall_time: float
+    model: str
+    replay_buffer: str | None
+
+    @classmethod
+    def load(cls, run_dir: Path) -> Checkpoint:
+        path = run_dir / CHECKPOINT_JSON
+        d = _read_json(path, "a deep-RL checkpoint record")
+        try:
+            ck = cls(
+                int(d["decisions"]), int(d["episodes"]), int(d["n_parts"]),
+                float(d["wall_time_s"]), str(d["model"]),
+                None if d.get("replay_buffer") is None else str(d["replay_buffer"]),
+            )  # fmt: skip
+        except (KeyError, TypeError, ValueError) as err:
+            raise RunError(f"{path}: damaged or not a deep-RL checkpoint record ({err})") from None
+        for name in (ck.model, ck.replay_buffer):
+            if name is not None and not (run_dir / name).exists():
+                raise RunError(f"{path}: names {name}, which is missing")
+        return ck
+
+    def save(self, run_dir: Path) -> None:
+        _write_json(
+            run_dir / CHECKPOINT_JSON,
+            {
+                "decisions": self.decisions, "episodes": self.episodes, "n_parts": self.n_parts,
+                "wall_time_s": self.wall_time, "model": self.model,
+                "replay_buffer": self.replay_buffer, "format": RUN_FORMAT,
+            },
+        )  # fmt: skip
+
+
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` then fsync and rename to ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        write(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    fsync_dir(path.parent)
+
+
+def _parts(run_dir: Path) -> list[tuple[int, Path]]:
+    folder = run_dir / METRICS_DIR
+    out = []
+    if folder.is_dir():
+        for p in folder.glob("part_*.npz"):
+            try:
+                out.append((int(p.stem[5:]), p))
+            except ValueError:
+                continue
+    return sorted(out)
+
+
+def latest_model_path(run_dir: str | Path) -> Path:
+    """The final model of a run, or the model of its last checkpoint if it is not finished."""
+    run_dir = Path(run_dir)
+    if (run_dir / MODEL_FILE).exists():
+        return run_dir / MODEL_FILE
+    if (run_dir / CHECKPOINT_JSON).exists():
+        return run_dir / Checkpoint.load(run_dir).model
+    raise RunError(f"{run_dir}: no {MODEL_FILE} and no {CHECKPOINT_JSON} (not trained yet)")
+
+
+def resume_seed(seed: int, decisions: int) -> int:
+    """Seed of the environments and of stable-baselines3 when a run resumes after
+    ``decisions`` decisions (distinct from the start's, the same for the same checkpoint)."""
+    return int(np.random.SeedSequence([seed, decisions]).generate_state(1)[0])
+
+
+# ----------------------------------------------------------------------------- training
+def train_deep_run(
+    run_dir: str | Path,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+    max_decisions: int | None = None,
+) -> RunResult:
+    """Train the deep-RL run in ``run_dir`` (made by :func:`create_deep_run`) to
+    ``deeprl.total_decisions``, checkpointing; with ``resume`` continue from its checkpoint.
+
+    ``max_decisions`` stops this call (status ``"interrupted"``, resumable) once that many
+    more decisions were taken, as Ctrl-C does: for training in slices.
+    """
+    run_dir = Path(run_dir)
+    say = log if log is not None else (lambda _m: None)
+    config = load_run_config(run_dir)
+    dc = deeprl_section(config)
+    sb3()
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    ckpt: Checkpoint | None = None
+    if (run_dir / CHECKPOINT_JSON).exists():
+        if not resume:
+            raise RunError(f"{run_dir}: has a checkpoint; continue it with: {resume_hint(run_dir)}")
+        ckpt = Checkpoint.load(run_dir)
+        for idx, p in _parts(run_dir):
+            if idx >= ckpt.n_parts:
+                p.unlink()
+        seed = resume_seed(config.seed, ckpt.decisions)
+        venv = make_sb3_vec_env(
+            config, dc.n_envs, seed, dc.action_kind, dc.observation, features=dc.features
+        )
+        model = load_model(config, run_dir / ckpt.model, venv)
+        model.set_random_seed(seed)
+        if ckpt.replay_buffer is not None:
+            model.load_replay_buffer(run_dir / ckpt.replay_buffer)
+        say(f"resuming at {ckpt.decisions} decisions, {ckpt.episodes} episodes")
+    else:
+        for _, p in _parts(run_dir):
+            p.unlink()
+        venv = make_sb3_vec_env(
+            config, dc.n_envs, config.seed, dc.action_kind, dc.observation, features=dc.features
+        )
+        model = make_model(config, venv)
+
+    n_parts = ckpt.n_parts if ckpt else 0
+    wall_before = ckpt.wall_time if ckpt else 0.0
+    episodes0 = ckpt.episodes if ckpt else 0
+    decisions0 = int(model.num_timesteps)
+    window = config.train.moving_average_episodes
+    recent: deque[float] = deque(maxlen=window)
+    if n_parts:
+        recent.extend(load_metrics(run_dir)["distance"][-window:].tolist())
+    elog = _EpisodeLog(dc.n_envs, episodes0)
+    flag = _StopFlag()
+    t_start = time.perf_counter()
+    every = dc.checkpoint_every_decisions
+    stop_at = None if max_decisions is None else decisions0 + int(max_decisions)
+
+    def wall() -> float:
+        return wall_before + time.perf_counter() - t_start
+
+    def write_status(status: str, decisions: int) -> None:
+        _write_json(
+            run_dir / STATUS_FILE,
+            {
+                "status": status, "decisions": decisions, "budget": dc.total_decisions,
+                "episodes": elog.episodes, "wall_time_s": wall(), "updated": _now(),
+            },
+        )  # fmt: skip
+
+    def checkpoint(decisions: int) -> None:
+        nonlocal n_parts, ckpt
+        part = elog.take()
+        if part["distance"].size:
+            atomic_savez(run_dir / METRICS_DIR / f"part_{n_parts:05d}.npz", part)
+            n_parts += 1
+        model_name = f"{CHECKPOINT_DIR}/model_{decisions:012d}.zip"
+        _atomic(run_dir / model_name, lambda tmp: model.save(tmp))
+        replay = None
+        if dc.algo in OFF_POLICY:
+            replay = f"{CHECKPOINT_DIR}/replay_{decisions:012d}.pkl"
+            _atomic(run_dir / replay, lambda tmp: model.save_replay_buffer(tmp))
+        old = ckpt
+        ckpt = Checkpoint(decisions, elog.episodes, n_parts, wall(), model_name, replay)
+        ckpt.save(run_dir)
+        if old is not None:
+            for name in (old.model, old.replay_buffer):
+                if name is not None and name not in (ckpt.model, ckpt.replay_buffer):
+                    (run_dir / name).unlink(missing_ok=True)
+        write_status("running", decisions)
+
+    class RunCallback(BaseCallback):
+        """Logs episodes, checkpoints, updates the progress bar, stops on a signal."""
+
+        def __init__(self, bar: _Progress) -> None:
+            super().__init__(verbose=0)
+            self.bar = bar
+            self.next_ckpt = (decisions0 // every + 1) * every
+            self.t_shown = 0.0
+            self.d_shown = decisions0
+
+        def _on_step(self) -> bool:
+            n = int(self.num_timesteps)
+            recent.extend(elog.step(self.locals["infos"], self.locals["dones"], n, wall()))
+            now = time.perf_counter()
+            if now - self.t_shown >= 0.5:
+                rate = (n - self.d_shown) / (now - self.t_shown) if self.t_shown else 0.0
+                self.bar.update(n, elog.episodes, rate, float(np.mean(recent)) if recent else None)
+                self.t_shown, self.d_shown = now, n
+            if n >= self.next_ckpt:
+                checkpoint(n)
+                self.next_ckpt = (n // every + 1) * every
+            if stop_at is not None and n >= stop_at:
+                flag.stop = True
+            return not flag.stop
+
+    remaining = dc.total_decisions - decisions0
+    write_status("running", decisions0)
+    with _catch_signals(flag), _Progress(progress, dc.total_decisions, decisions0, window) as bar:
+        if remaining > 0 and (stop_at is None or stop_at > decisions0):
+            model.learn(
+                total_timesteps=remaining,
+                callback=RunCallback(bar),
+                reset_num_timesteps=ckpt is None,
+                progress_bar=False,
+            )
+        decisions = int(model.num_timesteps)
+        if ckpt is None or ckpt.decisions != decisions or elog.rows:
+            checkpoint(decisions)
+    venv.close()
+    episodes = elog.episodes
+    if flag.stop and decisions < dc.total_decisions:
+        write_status("interrupted", decisions)
+        if flag.signum is not None:
+            say(
+                f"interrupted by {signal.Signals(flag.signum).name} at {decisions} decisions; "
+                f"continue with: {resume_hint(run_dir)}"
+            )
+        return RunResult(run_dir, "interrupted", episodes, decisions, wall())
+    _atomic(run_dir / MODEL_FILE, lambda tmp: model.save(tmp))
+    metrics = load_metrics(run_dir)
+    tail = slice(-window, None)
+    total_wall = wall()
+
+    def mean(x: NDArray[Any]) -> float | None:
+        return float(np.mean(x)) if x.size else None
+
+    summary = {
+        "algo": dc.algo,
+        "episodes": episodes,
+        "decisions": decisions,
+        "wall_time_s": total_wall,
+        "decisions_per_s": decisions / total_wall if total_wall > 0 else None,
+        "moving_average_window": window,
+        "final_mean_distance_m": mean(metrics["distance"][tail]),
+        "final_mean_return_m": mean(metrics["return"][tail]),
+        "final_crash_fraction": mean(metrics["crashed"][tail]),
+        "final_mean_length": mean(metrics["length"][tail]),
+        "total_crashes": int(metrics["crashed"].sum()),
+        "total_nonfinite": int(metrics["nonfinite"].sum()),
+    }
+    _write_json(run_dir / "summary.json", summary)
+    write_status("complete", decisions)
+    return RunResult(run_dir, "complete", episodes, decisions, total_wall)
