@@ -31,6 +31,7 @@ for _mod in (
     "kitetow.cli.wind_couette",
     "kitetow.cli.train",
     "kitetow.cli.evaluate",
+    "kitetow.cli.deeprl_cmd",
     "kitetow.cli.reproduce",
 ):
     try:

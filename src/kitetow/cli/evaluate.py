@@ -24,7 +24,9 @@ _PROTOCOL_HELP = (
 
 
 def evaluate_cmd(
-    run: Annotated[Path, typer.Argument(help="run directory (made by kitetow train)")],
+    run: Annotated[
+        Path, typer.Argument(help="run directory (made by kitetow train or kitetow deeprl train)")
+    ],
     policy: Annotated[
         list[str] | None,
         typer.Option(
@@ -55,7 +57,8 @@ def evaluate_cmd(
 ) -> None:
     """Greedy rollouts of a trained run on test episodes; writes RUN/eval/<policy>.nc.
 
-    Every policy sees the same test episodes (same seed). Per episode: distance along x, path
+    Every policy sees the same test episodes (same seed). In a deep-RL run, 'learned' is its
+    model (predict, deterministic) on those episodes; 'mixed' needs a Q table. Per episode: distance along x, path
     length, crash flag and time, mean traction power; per decision the observation and action;
     a decimated trajectory. Ctrl-C stops (files already written are kept).
     """

@@ -1,0 +1,178 @@
+"""Deep-RL runs: smoke training, run directory, resume, determinism, evaluation.
+
+Each run is a few hundred decisions of 2.5 s episodes (tests/deeprl/conftest.py); the first
+test loads the environment kernels (from the shared cache) and imports torch.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from typer.testing import CliRunner
+
+from kitetow.cli import app
+from kitetow.config import Config, dump_config, load_config, parse_config
+from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep
+from kitetow.deeprl.runs import (
+    CHECKPOINT_JSON,
+    MODEL_FILE,
+    Checkpoint,
+    create_deep_run,
+    train_deep_run,
+)
+from kitetow.rl.episode import FLOAT_COLUMNS, INT_COLUMNS
+from kitetow.rl.evaluate import Policy, evaluate, summary
+from kitetow.runs import load_metrics, load_run_config
+
+from .conftest import tiny_config
+
+
+def _box_actions_available() -> bool:
+    from kitetow.env import KiteTowEnv
+
+    try:
+        KiteTowEnv(action="box")  # type: ignore[call-arg]
+    except TypeError:
+        return False
+    return True
+
+
+def _check_run_dir(run: Path, config: Config, decisions: int) -> dict[str, Any]:
+    assert load_run_config(run) == config
+    assert (run / MODEL_FILE).is_file()
+    status = json.loads((run / "status.json").read_text())
+    assert status["status"] == "complete"
+    assert status["decisions"] == decisions >= config.deeprl.total_decisions  # type: ignore[union-attr]
+    m = load_metrics(run)
+    names = {n for n, _ in FLOAT_COLUMNS} | {n for n, _ in INT_COLUMNS} | {"wall_time"}
+    assert set(m) == names
+    n = m["distance"].size
+    assert n >= 1
+    assert np.array_equal(m["episode"], np.arange(n))
+    assert np.all(np.diff(m["decisions"]) >= 0)
+    assert m["decisions"][-1] <= decisions
+    assert np.all(m["length"] >= 1)
+    assert np.all(m["duration"] > 0)
+    assert np.allclose(m["distance"], m["x_final"] - m["x0"])
+    assert json.loads((run / "meta.json").read_text())["format"] == "kitetow-deeprl-run-1"
+    return m
+
+
+@pytest.mark.parametrize("algo", ["ppo", "dqn", "sac"])
+def test_smoke_training_writes_a_run_directory(tmp_path: Path, algo: str) -> None:
+    if algo == "sac" and not _box_actions_available():
+        pytest.skip("KiteTowEnv has no Box actions (action='box')")
+    cfg = tiny_config(algo, total=160)
+    run = create_deep_run(cfg, tmp_path / "run")
+    res = train_deep_run(run, progress=False)
+    assert res.status == "complete"
+    _check_run_dir(run, cfg, res.decisions)
+    ck = Checkpoint.load(run)
+    assert ck.decisions == res.decisions
+    assert (ck.replay_buffer is not None) == (algo != "ppo")
+    # only the files of the last checkpoint are kept
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == sorted(
+        Path(n).name for n in (ck.model, ck.replay_buffer) if n is not None
+    )
+
+
+def test_interrupted_run_resumes_and_continues_the_count(tmp_path: Path) -> None:
+    cfg = tiny_config("dqn", total=200)
+    run = create_deep_run(cfg, tmp_path / "run")
+    first = train_deep_run(run, progress=False, max_decisions=100)
+    assert first.status == "interrupted"
+    assert first.exit_code == 130
+    ck = Checkpoint.load(run)
+    assert ck.decisions == first.decisions == 100
+    assert ck.replay_buffer is not None
+    before = load_metrics(run)
+    with pytest.raises(Exception, match="continue it with: kitetow deeprl train --resume"):
+        train_deep_run(run, progress=False)
+    second = train_deep_run(run, resume=True, progress=False)
+    assert second.status == "complete"
+    assert second.decisions == 200
+    m = _check_run_dir(run, cfg, 200)
+    n0 = before["distance"].size
+    assert np.array_equal(m["distance"][:n0], before["distance"])
+    assert m["decisions"][n0] > 100  # episodes after the resume count on from the checkpoint
+    assert np.all(np.diff(m["wall_time"]) >= 0)
+
+
+def _weights(run: Path) -> list[np.ndarray]:
+    from kitetow.deeprl.algos import load_model
+
+    model = load_model(load_run_config(run), run / Checkpoint.load(run).model)
+    return [p.detach().numpy().copy() for p in model.policy.parameters()]
+
+
+def test_one_seed_one_result(tmp_path: Path) -> None:
+    cfg = tiny_config("ppo", total=128)
+    runs = []
+    for name in ("a", "b"):
+        run = create_deep_run(cfg, tmp_path / name)
+        assert train_deep_run(run, progress=False).status == "complete"
+        runs.append(run)
+    ma, mb = load_metrics(runs[0]), load_metrics(runs[1])
+    for k in ma:
+        if k != "wall_time":
+            assert np.array_equal(ma[k], mb[k], equal_nan=True), k
+    for wa, wb in zip(_weights(runs[0]), _weights(runs[1]), strict=True):
+        assert np.array_equal(wa, wb)
+    other = create_deep_run(cfg.model_copy(update={"seed": 8}), tmp_path / "c")
+    train_deep_run(other, progress=False)
+    assert not np.array_equal(load_metrics(other)["x0"], ma["x0"])
+
+
+class _Constant:
+    """A stand-in model: the same action in every observation."""
+
+    def __init__(self, action: int) -> None:
+        self.action = action
+
+    def predict(self, obs: Any, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        assert deterministic
+        return np.full(len(obs), self.action), None
+
+
+@pytest.mark.parametrize("observation", ["discrete", "box"])
+def test_deep_evaluation_flies_the_tabular_test_episodes(observation: str) -> None:
+    """A model choosing what a tabular policy chooses flies the same episodes, bit for bit."""
+    cfg = parse_config({"seed": 2, "evaluate": {"episodes": 4, "duration": 6.0}})
+    deep = evaluate_deep(cfg, DeepPolicy("c", _Constant(5), "ppo", observation), chunk=3)
+    tab = evaluate(cfg, Policy.constant(5))
+    for v in tab.data_vars:
+        assert np.array_equal(deep[v].values, tab[v].values, equal_nan=True), v
+    assert deep.attrs["policy_kind"] == "deep"
+    assert summary(deep)["crashes"] == summary(tab)["crashes"]
+
+
+def test_cli_train_and_evaluate_a_deep_run(tmp_path: Path) -> None:
+    cfg = tiny_config("ppo", total=64)
+    path = tmp_path / "c.toml"
+    dump_config(cfg, path)
+    runner = CliRunner()
+    run = tmp_path / "run"
+    r = runner.invoke(app, ["deeprl", "train", str(path), "--out", str(run), "--no-progress"])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["deeprl", "train", str(path), "--out", str(run), "--no-progress"])
+    assert r.exit_code == 2
+    assert "kitetow deeprl train --resume" in r.output
+    r = runner.invoke(app, ["evaluate", str(run), "-p", "learned", "-p", "fixed", "--no-progress"])
+    assert r.exit_code == 0, r.output
+    report = json.loads((run / "eval" / "summary.json").read_text())
+    for name in ("learned", "fixed"):
+        assert report[name]["episodes"] == 3
+        for key in ("distance_median_m", "distance_mean_m", "crashes", "crash_fraction"):
+            assert key in report[name]
+    r = runner.invoke(app, ["evaluate", str(run), "-p", "mixed", "--no-progress"])
+    assert r.exit_code == 2
+    assert "needs a Q table" in r.output
+    assert (run / CHECKPOINT_JSON).exists()
+    assert load_config(run / "config.toml").deeprl == cfg.deeprl
