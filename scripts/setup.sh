@@ -21,6 +21,12 @@ if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
   fi
   echo "[setup] installing kitetow[$EXTRAS] (first time: a few minutes)"
   .venv/bin/python -m pip install --quiet --upgrade pip 2>&1 | grep -v "is ignored" || true
+  if [[ ",$EXTRAS," == *",deeprl,"* ]] && ! .venv/bin/python -c "import torch" 2>/dev/null; then
+    # Pinned: this build of torch is the CPU one these machines hold on disk; any other torch
+    # requirement lets pip resolve the default build, a multi-GB CUDA download.
+    echo "[setup] installing torch==2.13.0 (CPU build) for the deeprl extra"
+    .venv/bin/python -m pip install --quiet torch==2.13.0 2>&1 | grep -v "is ignored" || true
+  fi
   if [[ ",$EXTRAS," == *",cfd,"* ]]; then
     # shellcheck disable=SC1091
     source scripts/cfd_env.sh
