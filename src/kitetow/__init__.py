@@ -2,7 +2,8 @@
 
 Reproduces and extends Orzan, Leone, Mazzolini, Oyero & Celani, "Optimizing Airborne Wind Energy
 with Reinforcement Learning". Importing the package registers the Gymnasium environment
-``kitetow/KiteTow-v0`` (the environment module itself is imported only by ``gymnasium.make``).
+``kitetow/KiteTow-v0`` (the environment modules are imported only by ``gymnasium.make`` and, for
+the compiled vector environment, ``gymnasium.make_vec``).
 
 Layers (``docs/architecture.md``): config -> physics | wind -> rl -> env | runs -> analysis -> cli.
 """
@@ -23,7 +24,11 @@ def _register_env() -> None:
     except ImportError:  # gymnasium is a core dependency; be quiet if a stripped install lacks it
         return
     if "kitetow/KiteTow-v0" not in registry:
-        register(id="kitetow/KiteTow-v0", entry_point="kitetow.env:KiteTowEnv")
+        register(
+            id="kitetow/KiteTow-v0",
+            entry_point="kitetow.env:KiteTowEnv",
+            vector_entry_point="kitetow.vector_env:KiteTowVectorEnv",
+        )
 
 
 _register_env()
