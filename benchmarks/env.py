@@ -12,11 +12,19 @@ and prints one JSON line:
 * ``kernel_decisions_per_s_cpu``: the compiled step alone (decision + reward + observation, no
   Python), the ceiling of the env;
 * ``api_overhead_us``: CPU time per step spent outside the compiled step (Gymnasium wrappers,
-  argument checks, the info dict) [us].
+  argument checks, the info dict) [us];
+* ``vector_env_steps_per_s``: decisions per second of the compiled vector env
+  (``gym.make_vec(..., vectorization_mode="vector_entry_point")``, 64 environments, constant
+  wind, random actions, autoresets included), wall clock with 2 numba threads, best of the
+  repeats; ``vector_env_steps_per_s_cpu`` the same per CPU second of the process and
+  ``vector_env_steps_per_s_1thread`` with one thread (CPU time);
+* ``vector_env_gridded_steps_per_s``: the same, 2 threads, in a gridded field
+  (``_fields.benchmark_field``, 32 x 36 x 21 points, 100 frames: the batch kernel's prefetched
+  wind); skipped with ``--no-gridded``.
 
 Usage::
 
-    python benchmarks/env.py --json           # about 20 s
+    python benchmarks/env.py --json           # about 40 s (plus compilation on a cold cache)
     python benchmarks/env.py --json --quick   # CI smoke
 """
 
@@ -34,8 +42,10 @@ import numba
 import numpy as np
 
 import kitetow
+from _fields import benchmark_field
 from _timing import best_rate, best_rates
 from kitetow.env import BOX_FEATURES, KiteTowEnv
+from kitetow.rl.trainer import prefer_passive_wait
 
 
 def _steps(env: Any, actions: list[int]) -> int:
@@ -65,17 +75,46 @@ def kernel_rate(steps: int, repeats: int) -> float:
     env = KiteTowEnv()
     env.reset(seed=0)
     call = env._step_call
-    args = list(env._step_args(env._s, env._out, env._wrng))
+    args = env._step_args(env._s, env._out, env._wrng)
+    act = env._act  # the action buffer the arguments point to
     actions = np.random.default_rng(0).integers(0, 9, size=steps).tolist()
 
     def run() -> int:
         for a in actions:
-            args[6] = a
+            act[0] = a
             if call(*args) != 0:
                 env.reset()
         return steps
 
     return best_rate(run, repeats, "thread")
+
+
+def vector_rate(
+    decisions: int, repeats: int, threads: int, n_envs: int = 64, **kwargs: Any
+) -> dict[str, float]:
+    """Best wall and process-CPU decisions/s of the compiled vector env on random actions."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        envs = gym.make_vec(
+            "kitetow/KiteTow-v0", num_envs=n_envs, vectorization_mode="vector_entry_point",
+            **kwargs,
+        )  # fmt: skip
+        envs.reset(seed=0)
+        n_steps = max(1, decisions // n_envs)
+        actions = np.random.default_rng(0).integers(0, 9, size=(n_steps, n_envs))
+        for a in actions[: min(n_steps, 20)]:  # warm-up
+            envs.step(a)
+
+        def run() -> int:
+            for a in actions:
+                envs.step(a)
+            return n_steps * n_envs
+
+        best = best_rates(run, repeats, ("wall", "process"))
+    finally:
+        numba.set_num_threads(before)
+    return {"wall": best["wall"], "cpu": best["process"]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -84,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="few steps (CI smoke)")
     ap.add_argument("--steps", type=int, default=None, help="steps per repeat")
     ap.add_argument("--repeats", type=int, default=None, help="repeats (best is kept)")
+    ap.add_argument("--no-gridded", action="store_true", help="skip the gridded-wind vector run")
     args = ap.parse_args(argv)
     steps = args.steps or (2_000 if args.quick else 20_000)
     repeats = args.repeats or (1 if args.quick else 3)
@@ -91,6 +131,14 @@ def main(argv: list[str] | None = None) -> int:
     disc = env_rate(steps, repeats)
     box = env_rate(steps, repeats, observation="box", features=tuple(BOX_FEATURES))
     kern = kernel_rate(steps, repeats)
+    prefer_passive_wait()  # idle OpenMP threads sleep (before the first parallel kernel)
+    vec_decisions = 5 * steps
+    vec2 = vector_rate(vec_decisions, repeats, threads=2)
+    vec1 = vector_rate(vec_decisions, repeats, threads=1)
+    grid = None
+    if not args.no_gridded:
+        field = benchmark_field(32, 36, 21, 100, uniform_z=True)
+        grid = vector_rate(vec_decisions // 2, repeats, threads=2, wind=field)
     result = {
         "env_steps_per_s": round(disc["wall"]),
         "env_steps_per_s_cpu": round(disc["cpu"]),
@@ -98,6 +146,11 @@ def main(argv: list[str] | None = None) -> int:
         "box_env_steps_per_s_cpu": round(box["cpu"]),
         "kernel_decisions_per_s_cpu": round(kern),
         "api_overhead_us": round(1e6 / disc["cpu"] - 1e6 / kern, 2) if kern > 0 else None,
+        "vector_env_steps_per_s": round(vec2["wall"]),
+        "vector_env_steps_per_s_cpu": round(vec2["cpu"]),
+        "vector_env_steps_per_s_1thread": round(vec1["cpu"]),
+        "vector_env_gridded_steps_per_s": round(grid["wall"]) if grid else None,
+        "vector_n_envs": 64,
         "steps": steps,
         "repeats": repeats,
         "kitetow": kitetow.__version__,
