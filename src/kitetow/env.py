@@ -1,8 +1,9 @@
 """Gymnasium environment ``kitetow/KiteTow-v0``: a kite towing a ground vehicle, one decision a step.
 
 A thin shell over the compiled kernels the trainer uses ("one physics, many shells"): a step is
-one :func:`kitetow.physics.decision.run_decision` (the paper's 0.25 s decision, 250 physics
-steps), the reward is :func:`kitetow.rl.rewards.decision_reward` plus
+one decision of :func:`kitetow.physics.decision.integrate_interval` (the paper's 0.25 s, 250
+physics steps) after the action (:func:`set_controls`: the trainer's grid move, or a Box
+command through :func:`box_controls`), the reward is :func:`kitetow.rl.rewards.decision_reward` plus
 :func:`kitetow.rl.rewards.crash_penalty` at a failed end, the discrete observation is
 :func:`kitetow.rl.spaces.observe_beta` / :func:`~kitetow.rl.spaces.observe_state`, and episodes
 start through :func:`kitetow.rl.episode.reset_env`. The only code of its own is the Box
@@ -688,6 +689,10 @@ class KiteTowEnv(gym.Env[Obs, Any]):
     ``Discrete(9)``: a = 3 (A_alpha + 1) + (A_psi + 1) with A_alpha, A_psi in {-1, 0, +1}.
     A_alpha moves alpha by one entry of the aero table (2 deg), A_psi moves psi by one bank step
     (3 deg); moves past the end of a grid are no-ops for that component (spec 3.2).
+    ``action="box"``: ``Box([alpha_min, psi_min], [alpha_max, psi_max], (2,), float32)``,
+    continuous (alpha, psi) targets [rad], clipped to that range and, with ``rate_limit``
+    (default), to one grid step per decision from the applied angles; CL and CD are
+    interpolated linearly in alpha (:func:`box_controls`).
 
     | Num | A_alpha | A_psi | Num | A_alpha | A_psi | Num | A_alpha | A_psi |
     |-----|---------|-------|-----|---------|-------|-----|---------|-------|
@@ -782,6 +787,8 @@ class KiteTowEnv(gym.Env[Obs, Any]):
     | config      | Config or None         | ``Config()`` | physics, grids, reward, start (the paper's) |
     | observation | str                    | "discrete"   | "discrete" (Discrete(792)) or "box"      |
     | features    | sequence of str / None | None         | Box features (names above); box only     |
+    | action      | str                    | "discrete"   | "discrete" (Discrete(9)) or "box" (targets) |
+    | rate_limit  | bool                   | True         | box actions: one grid step per decision at most |
     | wind        | WindSource or None     | None         | wind; default ``make_wind(config.wind)`` |
     | duration    | float or None          | None         | episode length [s]; default ``config.episode.duration`` |
     | speed_bound | float                  | 100.0        | V, clip bound of the Box velocities [m/s] |
