@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 # The tests exercise the optional parts too: Dedalus (cfd: builds from source, ~2.5 min the
 # first time) and hipersim (synthetic). KITETOW_EXTRAS=dev skips them (their tests then skip).
-export KITETOW_EXTRAS="${KITETOW_EXTRAS:-dev,synthetic,cfd}"
+export KITETOW_EXTRAS="${KITETOW_EXTRAS:-dev,synthetic,cfd,sweep}"
 bash scripts/setup.sh
 export PATH="$PWD/.venv/bin:$PATH"
 export MPLBACKEND=Agg

@@ -34,7 +34,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 # ----------------------------------------------------------------------------- cache location
 #: Subpackages without compiled code: editing them does not invalidate the kernel cache.
-_NO_KERNELS = ("cli", "config", "analysis")
+_NO_KERNELS = ("cli", "config", "analysis", "sweep")
 
 
 def source_digest(package_dir: Path | None = None) -> str:
