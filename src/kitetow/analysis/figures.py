@@ -3,6 +3,8 @@ data (arrays, datasets, tables) and returns a :class:`matplotlib.figure.Figure`;
 (no pyplot state), so every function renders headless. Angles are plotted in degrees.
 
 * :func:`learning_curve_figure`: per-episode distance (dots) and its moving average (Fig. 2a);
+* :func:`grouped_learning_curves_figure`: the learning curves of a sweep grouped by one axis,
+  median and min-max band over the runs of each group;
 * :func:`flight_figure`: 3-D path of kite and vehicle in a time window (the helix), top view
   and kite height of one evaluation episode (Fig. 2b);
 * :func:`timeseries_figure`: alpha, psi, beta under a policy, transient and periodic regime
@@ -93,6 +95,61 @@ def learning_curve_figure(
     ax.set_xlim(0, max(d.size, 1))
     ax.legend(loc="lower right")
     ax.set_title(title or "learning curve")
+    return fig
+
+
+def grouped_learning_curves_figure(
+    groups: Mapping[str, Sequence[tuple[ArrayLike, ArrayLike]]],
+    window: int = 500,
+    *,
+    n_points: int = 300,
+    episode_duration: float | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Learning curves of several groups of runs (a sweep), each with a min-max band.
+
+    Each run's curve is the ``window``-episode moving average of its distance, against the
+    decisions trained so far; the runs of a group are interpolated onto a common grid up to
+    the shortest of them, drawn as their median and the band between their minimum and
+    maximum (over seeds or the other axes of the sweep).
+
+    Parameters
+    ----------
+    groups
+        Label -> runs, each ``(decisions, distance)``: the decisions trained at the end of each
+        episode [-] and its distance along x [m].
+    window
+        Moving-average window [episodes].
+    n_points
+        Points of the common grid [-].
+    episode_duration
+        Training episode length [s], for the label.
+    """
+    fig = Figure(figsize=(8, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    for i, (label, runs) in enumerate(groups.items()):
+        curves = [
+            (np.asarray(x, dtype=np.float64), moving_average(d, window))
+            for x, d in runs
+            if np.asarray(d).size
+        ]
+        if not curves:
+            continue
+        lo = max(float(x[0]) for x, _ in curves)
+        hi = min(float(x[-1]) for x, _ in curves)
+        grid = np.linspace(lo, hi, n_points) if hi > lo else np.array([lo])
+        ys = np.array([np.interp(grid, x, y) for x, y in curves])
+        colour = f"C{i % 10}"
+        ax.plot(grid, np.median(ys, axis=0), color=colour, lw=1.8, label=f"{label} (n={len(ys)})")
+        if len(ys) > 1:
+            ax.fill_between(grid, ys.min(axis=0), ys.max(axis=0), color=colour, alpha=0.2, lw=0)
+    lab = "distance per episode [m]"
+    if episode_duration is not None:
+        lab = f"distance per {episode_duration:g} s episode [m]"
+    ax.set(xlabel="training decisions", ylabel=f"{lab}\n({window}-episode mean)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(title or "learning curves: median and min-max band")
     return fig
 
 
@@ -472,6 +529,7 @@ __all__: Sequence[str] = (
     "distance_boxplot_figure",
     "distilled_rule_figure",
     "flight_figure",
+    "grouped_learning_curves_figure",
     "learning_curve_figure",
     "moving_average",
     "occupancy_figure",

@@ -1,0 +1,265 @@
+"""The evaluation of a sweep's trials and the sweep report (``kitetow sweep report``).
+
+:func:`evaluate_trial` is the standard evaluation of ``kitetow evaluate RUN`` (the learned
+policy on ``evaluate.episodes`` test episodes of ``evaluate.duration``, seed = run seed + 1),
+run after training when the sweep file says ``evaluate = true``.
+
+:func:`sweep_table` gathers one row per trial: its name, the value of every swept key, its
+state, the final numbers of ``summary.json`` and, if present, the evaluation of
+``eval/summary.json``. :func:`write_sweep_report` writes it as ``trials.csv`` (and
+``trials.parquet`` when pyarrow is installed), ``report.md`` / ``report.html`` with the table,
+and ``figures/learning_curves_<axis>.png/.pdf``: the learning curves grouped by each swept key
+but the seed, median and min-max band over the other trials of the group (seeds).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from kitetow.analysis.figures import grouped_learning_curves_figure, save_figure
+from kitetow.analysis.report import figure, h1, h2, para, table, write_report
+from kitetow.runs import load_metrics, load_run_config
+from kitetow.sweep import TRIALS_DIR, SweepError, read_manifest, trial_status
+
+#: What ``write_sweep_report`` writes into its folder (replaced only with ``overwrite``).
+REPORT_OUTPUTS: tuple[str, ...] = (
+    "trials.csv",
+    "trials.parquet",
+    "report.md",
+    "report.html",
+    "figures",
+)
+#: Columns from the run's ``summary.json`` (written when training completes).
+TRAIN_COLUMNS: tuple[str, ...] = (
+    "episodes",
+    "decisions",
+    "wall_time_s",
+    "decisions_per_s",
+    "final_mean_distance_m",
+    "final_mean_return_m",
+    "final_crash_fraction",
+    "final_mean_length",
+    "total_crashes",
+)
+#: Columns from ``eval/summary.json`` (learned policy), prefixed ``eval_``.
+EVAL_COLUMNS: tuple[str, ...] = (
+    "episodes",
+    "duration_s",
+    "distance_median_m",
+    "distance_mean_m",
+    "distance_q1_m",
+    "distance_q3_m",
+    "crashes",
+    "crash_fraction",
+    "mean_power_W",
+)
+
+
+def evaluate_trial(run_dir: Path) -> dict[str, Any]:
+    """``kitetow evaluate RUN`` with its defaults (learned policy); returns its summary."""
+    from kitetow.analysis.evaluation import EvalSettings, evaluate_run
+    from kitetow.rl.evaluate import summary
+
+    settings = EvalSettings.from_config(load_run_config(run_dir))
+    out = evaluate_run(run_dir, ["learned"], settings)
+    return summary(out["learned"])
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return {}
+    return data
+
+
+def _cell(value: Any) -> Any:
+    if isinstance(value, dict | list):
+        return json.dumps(value, sort_keys=True, separators=(",", ":"))
+    return value
+
+
+def sweep_table(sweep_dir: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
+    """Columns and rows (one per trial) of the sweep in ``sweep_dir``; a missing number is None.
+
+    Columns: ``trial``, every key set by a trial (dotted, as in the sweep file), ``state``
+    (last state in the manifest), ``status`` (of the run directory), :data:`TRAIN_COLUMNS`,
+    and ``eval_*`` (:data:`EVAL_COLUMNS`) when some trial was evaluated.
+    """
+    sweep_dir = Path(sweep_dir)
+    manifest = read_manifest(sweep_dir)
+    keys: dict[str, None] = {}
+    for entry in manifest["trials"]:
+        keys.update(dict.fromkeys(entry["values"]))
+    rows: list[dict[str, Any]] = []
+    any_eval = False
+    for entry in manifest["trials"]:
+        name = entry["name"]
+        run_dir = sweep_dir / TRIALS_DIR / name
+        row: dict[str, Any] = {"trial": name}
+        for k in keys:
+            row[k] = _cell(entry["values"].get(k))
+        row["state"] = manifest.get("states", {}).get(name, {}).get("state")
+        row["status"] = trial_status(run_dir).get("status")
+        summ = _read_json(run_dir / "summary.json")
+        for c in TRAIN_COLUMNS:
+            row[c] = summ.get(c)
+        ev = _read_json(run_dir / "eval" / "summary.json").get("learned")
+        if isinstance(ev, dict):
+            any_eval = True
+        for c in EVAL_COLUMNS:
+            row[f"eval_{c}"] = ev.get(c) if isinstance(ev, dict) else None
+        rows.append(row)
+    columns = ["trial", *keys, "state", "status", *TRAIN_COLUMNS]
+    if any_eval:
+        columns += [f"eval_{c}" for c in EVAL_COLUMNS]
+    return columns, [{c: r[c] for c in columns} for r in rows]
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return str(v)
+        return f"{v:.0f}" if abs(v) >= 100 else f"{v:.4g}"
+    return str(v)
+
+
+def write_csv(path: Path, columns: Sequence[str], rows: Sequence[dict[str, Any]]) -> Path:
+    """The table as CSV (a missing value is an empty field)."""
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(columns))
+        w.writeheader()
+        for r in rows:
+            w.writerow({c: "" if r[c] is None else r[c] for c in columns})
+    return path
+
+
+def write_parquet(path: Path, rows: Sequence[dict[str, Any]]) -> Path | None:
+    """The table as Parquet if pyarrow is installed (it is not a dependency); else None."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    pq.write_table(pa.Table.from_pylist(list(rows)), path)
+    return path
+
+
+def learning_curves(
+    sweep_dir: Path, names: Sequence[str]
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Trial -> (decisions at the end of each episode, distance [m]) from its metrics files."""
+    out = {}
+    for name in names:
+        run_dir = sweep_dir / TRIALS_DIR / name
+        if not (run_dir / "metrics").is_dir():
+            continue
+        m = load_metrics(run_dir)
+        if m["distance"].size:
+            out[name] = (np.cumsum(m["length"]).astype(np.float64), m["distance"])
+    return out
+
+
+def _group_axes(manifest: dict[str, Any], group_by: str | None) -> list[str]:
+    keys: dict[str, None] = {}
+    for entry in manifest["trials"]:
+        keys.update(dict.fromkeys(entry["values"]))
+    if group_by is not None:
+        if group_by not in keys:
+            raise SweepError(
+                f"--group-by {group_by!r}: not a key of the sweep; expected one of "
+                f"{', '.join(keys) or '(none)'}"
+            )
+        return [group_by]
+    return [k for k in keys if k != "seed"]
+
+
+def write_sweep_report(
+    sweep_dir: str | Path,
+    out: str | Path,
+    *,
+    group_by: str | None = None,
+    window: int | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Path]:
+    """Write the sweep report of ``sweep_dir`` into ``out``; returns the files by kind.
+
+    ``group_by``: draw the learning curves grouped by this key only (default: one figure per
+    swept key but ``seed``; a sweep over seeds only gets one figure with every trial).
+    ``window``: moving-average window [episodes] (default ``train.moving_average_episodes``
+    of the first trial).
+    """
+    sweep_dir, out = Path(sweep_dir), Path(out)
+    say = log if log is not None else (lambda _m: None)
+    manifest = read_manifest(sweep_dir)
+    axes = _group_axes(manifest, group_by)
+    columns, rows = sweep_table(sweep_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict[str, Path] = {"csv": write_csv(out / "trials.csv", columns, rows)}
+    pq = write_parquet(out / "trials.parquet", rows)
+    if pq is not None:
+        files["parquet"] = pq
+
+    names = [r["trial"] for r in rows]
+    curves = learning_curves(sweep_dir, names)
+    w, duration = 500, None
+    if curves:
+        cfg = load_run_config(sweep_dir / TRIALS_DIR / next(iter(curves)))
+        w, duration = cfg.train.moving_average_episodes, cfg.episode.duration
+    w = w if window is None else int(window)
+    figs: list[tuple[str, str]] = []
+    (out / "figures").mkdir(exist_ok=True)
+    values = {e["name"]: e["values"] for e in manifest["trials"]}
+    for axis in axes or ["all"]:
+        groups: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        for name, curve in curves.items():
+            label = (
+                "all trials" if axis == "all" else f"{axis} = {_fmt(_cell(values[name].get(axis)))}"
+            )
+            groups.setdefault(label, []).append(curve)
+        if not groups:
+            continue
+        stem = "learning_curves" if axis == "all" else f"learning_curves_{axis}"
+        fig = grouped_learning_curves_figure(
+            groups, w, episode_duration=duration,
+            title=f"learning curves by {axis}" if axis != "all" else "learning curves",
+        )  # fmt: skip
+        save_figure(fig, str(out / "figures" / stem))
+        files[stem] = out / "figures" / f"{stem}.png"
+        figs.append((f"figures/{stem}.png", stem))
+
+    blocks = [
+        h1("Sweep report"),
+        para(
+            f"Sweep `{manifest.get('sweep_file', '')}` ({manifest.get('mode', '')} mode), "
+            f"{len(rows)} trials in `{sweep_dir}`."
+        ),
+        h2("Trials"),
+        table(columns, [[_fmt(r[c]) for c in columns] for r in rows]),
+    ]
+    if figs:
+        blocks.append(h2("Learning curves"))
+        for path, stem in figs:
+            axis = stem.removeprefix("learning_curves").lstrip("_") or "all trials"
+            blocks.append(
+                figure(
+                    path,
+                    f"{w}-episode moving average of the distance, grouped by {axis}: median "
+                    "and min-max band over the trials of each group",
+                )
+            )
+    md, html = write_report(blocks, out, "kitetow sweep report")
+    files["markdown"], files["html"] = md, html
+    say(f"report: {md}")
+    return files
