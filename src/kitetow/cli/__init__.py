@@ -32,6 +32,7 @@ for _mod in (
     "kitetow.cli.train",
     "kitetow.cli.evaluate",
     "kitetow.cli.reproduce",
+    "kitetow.cli.sweep",
 ):
     try:
         importlib.import_module(_mod).register(app, wind_app)
