@@ -331,10 +331,7 @@ def _list_rows(
                 f"{file}: trial[{i}].name = {_show(name)}: expected a name of letters, digits "
                 "and . _ = + - (it names the trial's directory)"
             )
-        values = _flatten(table)
-        if not values:
-            raise SweepError(f"{file}: trial[{i}] ({name}): sets no key; expected key = value")
-        rows.append((name, values))
+        rows.append((name, _flatten(table)))  # no keys: the base itself
     if not axes:
         return rows
     crossed = []
