@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -217,3 +218,38 @@ def test_evaluation_columns(tmp_path: Path) -> None:
     ev = json.loads((out / "trials" / "seed=3" / "eval" / "summary.json").read_text())["learned"]
     assert rows[0]["eval_episodes"] == TINY["evaluate"]["episodes"]
     assert rows[0]["eval_distance_median_m"] == ev["distance_median_m"]
+
+
+def test_ctrl_c_checkpoints_and_the_rerun_finishes(tmp_path: Path) -> None:
+    """SIGINT while the first trial trains (sent once its first checkpoint is on disk): the
+    trial checkpoints and the sweep stops; the rerun resumes it to the uninterrupted result."""
+    base = {**TINY, "train": {**TINY["train"], "budget_decisions": 20_000}}
+    path = write_sweep(tmp_path / "in", {"axes": {"seed": [0, 1]}}, base=base)
+    out = tmp_path / "out"
+    status = out / "trials" / "seed=0" / "status.json"
+    stop = threading.Event()
+
+    def interrupt_after_first_checkpoint() -> None:
+        while not stop.wait(0.005):
+            if (out / "trials" / "seed=0" / "checkpoint.npz").exists():
+                os.kill(os.getpid(), signal.SIGINT)
+                return
+
+    watcher = threading.Thread(target=interrupt_after_first_checkpoint)
+    watcher.start()
+    try:
+        res = run_sweep(load_sweep(path), out, runner="serial", progress=False)
+    finally:
+        stop.set()
+        watcher.join()
+    assert res.exit_code == 130
+    assert res.interrupted == ["seed=0", "seed=1"]
+    assert json.loads(status.read_text())["status"] == "interrupted"
+    assert read_manifest(out)["states"]["seed=0"]["state"] == "interrupted"
+    assert not (out / "trials" / "seed=1").exists()  # never started
+    msgs: list[str] = []
+    res = run_sweep(load_sweep(path), out, runner="serial", progress=False, log=msgs.append)
+    assert res.done == ["seed=0", "seed=1"]
+    assert any(m.startswith("seed=0: resumed") for m in msgs)
+    ref_state, _ = Trainer(load_sweep(path).trials[0].config).train()
+    np.testing.assert_array_equal(load_q_table(out / "trials" / "seed=0")[0], ref_state.q)

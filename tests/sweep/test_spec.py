@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
 from kitetow.cli import app
-from kitetow.sweep import SweepError, load_sweep
+from kitetow.sweep import SweepError, load_sweep, run_sweep
 from kitetow.sweep.manifest import check_against, new_manifest
 from tests.sweep.conftest import TINY, write_sweep
 
@@ -154,3 +155,17 @@ def test_cli_bad_sweep_writes_nothing(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["sweep", "report", str(tmp_path / "busy")])
     assert res.exit_code == 2
     assert "not a sweep directory (no sweep.json)" in res.output
+
+
+def test_ray_missing_names_the_extra(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if not installed
+    path = write_sweep(tmp_path, {"axes": {"seed": [1]}})
+    with pytest.raises(ImportError, match=re.escape("pip install 'kitetow[sweep]'")):
+        run_sweep(load_sweep(path), tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()
+    res = CliRunner().invoke(
+        app, ["sweep", "run", str(path), "--out", str(tmp_path / "o"), "--serial",
+              "--max-concurrent", "2"],
+    )  # fmt: skip
+    assert res.exit_code == 2
+    assert "--max-concurrent 2: cannot be used with --serial" in res.output

@@ -52,8 +52,11 @@ def sweep_run_cmd(
     """
     from kitetow.sweep import load_sweep, run_sweep
 
-    if serial and address is not None:
-        fail("--address cannot be used with --serial")
+    if serial:
+        for option, value in (("--address", address), ("--max-concurrent", max_concurrent),
+                              ("--cpus-per-trial", cpus_per_trial)):  # fmt: skip
+            if value is not None:
+                fail(f"{option} {value}: cannot be used with --serial (one trial at a time)")
     if max_concurrent is not None:
         check_number("--max-concurrent", max_concurrent, ge=1)
     if cpus_per_trial is not None:

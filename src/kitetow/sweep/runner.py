@@ -315,6 +315,7 @@ class _Sweep:
         self.manifest["states"][name] = {"state": state, **extra}
         write_manifest(self.out, self.manifest)
         self.display.say(name, state, detail)
+        self.display.update(sum(self.progress.values()))
 
     def poll(self, running: Sequence[str]) -> None:
         for name in running:
@@ -450,12 +451,12 @@ def run_sweep(
             f"{spec.path}: evaluate = true: no evaluator given; expected run_sweep(..., "
             "evaluator=kitetow.analysis.sweep.evaluate_trial)"
         )
-    manifest = prepare_sweep(spec, out)
     ray = None
     if runner == "ray":
         ray = import_ray()
     elif runner != "serial":
         raise SweepError(f"runner {runner!r}: expected 'ray' or 'serial'")
+    manifest = prepare_sweep(spec, out)
     started_ray = False
     if ray is not None and not ray.is_initialized():
         kwargs: dict[str, Any] = {"include_dashboard": False, "logging_level": logging.WARNING}
@@ -464,6 +465,13 @@ def run_sweep(
         ray.init(address=address, **kwargs)
         started_ray = True
     try:
+        if ray is not None:
+            cluster_cpus = int(ray.cluster_resources().get("CPU", 1))
+            if cpus > cluster_cpus:
+                raise SweepError(
+                    f"--cpus-per-trial {cpus}: more than the {cluster_cpus} CPUs of the Ray "
+                    f"cluster; expected at most {cluster_cpus}"
+                )
         (out / TRIALS_DIR).mkdir(parents=True, exist_ok=True)
         write_manifest(out, manifest)
         total = sum(t.config.train.budget_decisions for t in spec.trials)
@@ -477,7 +485,8 @@ def run_sweep(
             for t in todo:
                 sweep.set_state(t.name, "queued")
             if ray is not None:
-                _run_ray(ray, sweep, todo, evaluator, cpus, max_concurrent)
+                limit = max_concurrent or max(1, cluster_cpus // cpus)
+                _run_ray(ray, sweep, todo, evaluator, cpus, limit)
             else:
                 _run_serial(sweep, todo, evaluator)
             sweep.poll([])
@@ -522,15 +531,8 @@ def _run_ray(
     todo: Sequence[Trial],
     evaluator: Evaluator | None,
     cpus: int,
-    max_concurrent: int | None,
+    limit: int,
 ) -> None:
-    cluster_cpus = int(ray.cluster_resources().get("CPU", 1))
-    if cpus > cluster_cpus:
-        raise SweepError(
-            f"--cpus-per-trial {cpus}: more than the {cluster_cpus} CPUs of the Ray cluster; "
-            f"expected at most {cluster_cpus}"
-        )
-    limit = max_concurrent if max_concurrent is not None else max(1, cluster_cpus // cpus)
     remote = ray.remote(run_trial_safely).options(num_cpus=cpus, max_retries=0)
     queue = list(todo)
     running: dict[Any, Trial] = {}
