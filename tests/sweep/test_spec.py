@@ -62,6 +62,13 @@ def test_listed_trials_crossed_with_axes_and_wind_tables(tmp_path: Path) -> None
                                      "seed": 3}  # fmt: skip
 
 
+def test_names_fall_back_to_positions_where_labels_collide(tmp_path: Path) -> None:
+    winds = [{"kind": "log", "v_ref": 2.0}, {"kind": "log", "v_ref": 3.0}]
+    path = write_sweep(tmp_path, {"axes": {"wind": winds, "sarsa.lr0": [0.1, 0.2]}})
+    names = [t.name for t in load_sweep(path).trials]
+    assert names == ["wind=0_lr0=0.1", "wind=0_lr0=0.2", "wind=1_lr0=0.1", "wind=1_lr0=0.2"]
+
+
 def test_inline_base_and_paths_relative_to_their_files(tmp_path: Path) -> None:
     (tmp_path / "cfg").mkdir()
     (tmp_path / "cfg" / "base.toml").write_text("[sarsa]\nq_init_path = 'q.npy'\n")

@@ -196,11 +196,22 @@ def _short_keys(keys: Sequence[str]) -> dict[str, str]:
     return {k: (s if last.count(s) == 1 else k) for k, s in zip(keys, last, strict=True)}
 
 
-def _grid_names(axes: Mapping[str, list[Any]], combos: Sequence[tuple[Any, ...]]) -> list[str]:
+def _axis_labels(values: Sequence[Any]) -> list[str]:
+    """A label per value of one axis; the values' positions where two labels would collide
+    (tables of the same kind, numbers equal to 6 digits)."""
+    labels = [_label(v) for v in values]
+    distinct = {json.dumps(v, sort_keys=True, default=str) for v in values}
+    if len(set(labels)) < len(distinct):
+        return [str(i) for i in range(len(values))]
+    return labels
+
+
+def _grid_names(axes: Mapping[str, list[Any]]) -> list[str]:
     short = _short_keys(list(axes))
+    labels = [_axis_labels(v) for v in axes.values()]
     names = []
-    for combo in combos:
-        parts = [f"{short[k]}={_label(v)}" for k, v in zip(axes, combo, strict=True)]
+    for combo in itertools.product(*labels):
+        parts = [f"{short[k]}={lab}" for k, lab in zip(axes, combo, strict=True)]
         names.append(_UNSAFE.sub("-", "_".join(parts)))
     return names
 
@@ -310,7 +321,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
 
 def _grid_rows(axes: Mapping[str, list[Any]]) -> list[tuple[str, dict[str, Any]]]:
     combos = list(itertools.product(*axes.values()))
-    names = _grid_names(axes, combos)
+    names = _grid_names(axes)
     return [(n, dict(zip(axes, c, strict=True))) for n, c in zip(names, combos, strict=True)]
 
 
