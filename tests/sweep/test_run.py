@@ -106,6 +106,41 @@ def test_ray_gives_the_serial_results(
         _same_runs(serial_out / "trials" / name, tmp_path / "ray" / "trials" / name)
 
 
+def _interrupt_when(path: Path, stop: threading.Event) -> None:
+    """SIGINT to this process as soon as ``path`` exists (a trial's first checkpoint)."""
+    while not stop.wait(0.005):
+        if path.exists():
+            os.kill(os.getpid(), signal.SIGINT)
+            return
+
+
+def test_ctrl_c_on_ray_checkpoints_the_running_trials(ray_local: Any, tmp_path: Path) -> None:
+    """Ctrl-C of the driver cancels the Ray tasks, whose training loops checkpoint and stop;
+    the rerun resumes them to the Q tables of uninterrupted runs."""
+    base = {**TINY, "train": {**TINY["train"], "budget_decisions": 20_000}}
+    path = write_sweep(tmp_path / "in", {"axes": {"seed": [0, 1]}}, base=base)
+    out = tmp_path / "out"
+    stop = threading.Event()
+    first = out / "trials" / "seed=0" / "checkpoint.npz"
+    watcher = threading.Thread(target=_interrupt_when, args=(first, stop))
+    watcher.start()
+    msgs: list[str] = []
+    try:
+        res = run_sweep(load_sweep(path), out, runner="ray", progress=False, log=msgs.append)
+    finally:
+        stop.set()
+        watcher.join()
+    assert res.exit_code == 130, msgs
+    assert sorted(res.interrupted) == ["seed=0", "seed=1"]
+    assert json.loads((first.parent / "status.json").read_text())["status"] == "interrupted"
+    res = run_sweep(load_sweep(path), out, runner="ray", progress=False, log=msgs.append)
+    assert sorted(res.done) == ["seed=0", "seed=1"], msgs
+    assert "seed=0: resumed" in " ".join(msgs)
+    for t in load_sweep(path).trials:
+        ref_state, _ = Trainer(t.config).train()
+        np.testing.assert_array_equal(load_q_table(out / "trials" / t.name)[0], ref_state.q)
+
+
 def test_failed_trial_does_not_stop_the_others(tmp_path: Path) -> None:
     path = write_sweep(tmp_path / "in", {"axes": {"seed": [0, 1]}, "evaluate": True})
     calls: list[str] = []
@@ -223,19 +258,14 @@ def test_evaluation_columns(tmp_path: Path) -> None:
 def test_ctrl_c_checkpoints_and_the_rerun_finishes(tmp_path: Path) -> None:
     """SIGINT while the first trial trains (sent once its first checkpoint is on disk): the
     trial checkpoints and the sweep stops; the rerun resumes it to the uninterrupted result."""
-    base = {**TINY, "train": {**TINY["train"], "budget_decisions": 20_000}}
+    base = {**TINY, "train": {**TINY["train"], "budget_decisions": 8000}}
     path = write_sweep(tmp_path / "in", {"axes": {"seed": [0, 1]}}, base=base)
     out = tmp_path / "out"
     status = out / "trials" / "seed=0" / "status.json"
     stop = threading.Event()
-
-    def interrupt_after_first_checkpoint() -> None:
-        while not stop.wait(0.005):
-            if (out / "trials" / "seed=0" / "checkpoint.npz").exists():
-                os.kill(os.getpid(), signal.SIGINT)
-                return
-
-    watcher = threading.Thread(target=interrupt_after_first_checkpoint)
+    watcher = threading.Thread(
+        target=_interrupt_when, args=(status.with_name("checkpoint.npz"), stop)
+    )
     watcher.start()
     try:
         res = run_sweep(load_sweep(path), out, runner="serial", progress=False)

@@ -14,8 +14,9 @@ and :func:`kitetow.runs.train_run`) in a Python process, never a subprocess:
 A trial that is complete is skipped; one with a checkpoint resumes from it
 (:func:`kitetow.runs.train_run` with ``resume``); one whose directory was made but never
 checkpointed starts again. Ctrl-C (or SIGTERM) stops the sweep cleanly: the running trials
-finish their chunk, write a checkpoint and stop (on Ray the driver cancels each task, which
-raises SIGINT's handler in the worker); the next run of the same command continues them.
+finish their chunk, write a checkpoint and stop (on Ray the driver cancels each task: Ray
+calls the worker's SIGINT handler, the one the training loop installed); the next run of the
+same command continues them.
 """
 
 from __future__ import annotations
@@ -558,7 +559,7 @@ def _run_ray(
                 queue = []
             if not running:
                 break
-            ready, _ = ray.wait(list(running), num_returns=1, timeout=0.5)
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=0.2)
             for ref in ready:
                 t = running.pop(ref)
                 try:
