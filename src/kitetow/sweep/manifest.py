@@ -129,6 +129,7 @@ def check_against(spec: SweepSpec, manifest: dict[str, Any], sweep_dir: Path) ->
                 {"name": t.name, "values": values_json(t.values), "config_sha256": t.config_sha256}
             )
             out["states"][t.name] = {"state": "queued"}
+    out["sweep_file"] = str(spec.path.resolve())
     out["axes"] = values_json(spec.axes)
     out["evaluate"] = spec.evaluate
     return out

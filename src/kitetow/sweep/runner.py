@@ -147,6 +147,11 @@ def run_trial(task: TrialTask) -> TrialOutcome:
     config = parse_config(tomllib.loads(task.config_toml))
     trainer = None
     if not (run_dir / CONFIG_FILE).is_file():
+        if (run_dir / CHECKPOINT_FILE).exists():
+            raise RunError(
+                f"{run_dir}: has a checkpoint but no {CONFIG_FILE}; expected the run directory "
+                "the sweep made (restore the file, or remove the directory to run it again)"
+            )
         if run_dir.exists():  # made, but stopped before its configuration was written
             shutil.rmtree(run_dir)
         from kitetow.runs import check_run_inputs
