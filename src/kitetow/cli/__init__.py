@@ -33,6 +33,7 @@ for _mod in (
     "kitetow.cli.evaluate",
     "kitetow.cli.deeprl_cmd",
     "kitetow.cli.reproduce",
+    "kitetow.cli.sweep",
 ):
     try:
         importlib.import_module(_mod).register(app, wind_app)
