@@ -45,6 +45,7 @@ CASES: dict[str, tuple[str, str, str, int]] = {
     "train_rk4_lognoise_k1": ("train", "rk4", "lognoise", 1),
     "evaluate_sie_constant": ("evaluate", "semi_implicit_euler", "constant", 1),
     "env_sie_constant": ("env", "semi_implicit_euler", "constant", 1),
+    "vector_env_sie_constant_k64": ("vector_env", "semi_implicit_euler", "constant", 64),
 }
 
 # The code one case runs in its own process: argv = what, integrator, wind, K.
@@ -109,6 +110,16 @@ elif what == "evaluate":
 
     def call():
         evaluate(cfg, Policy.random(), n_episodes=2, duration=5.0, wind=wind)
+elif what == "vector_env":
+    import gymnasium as gym
+    import kitetow.env  # noqa: F401 (registers the environment)
+
+    def call():
+        env = gym.make_vec("kitetow/KiteTow-v0", num_envs=k_env,
+                           vectorization_mode="vector_entry_point", config=cfg, wind=wind)
+        env.reset(seed=0)
+        for _ in range(20):
+            env.step(np.full(k_env, 4))
 else:
     import gymnasium as gym
     import kitetow.env  # noqa: F401 (registers the environment)

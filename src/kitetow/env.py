@@ -29,7 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from kitetow._jit import fast_entry, njit
+from kitetow._jit import fast_entry, njit, njit_callee
 from kitetow._rng import STATE_SIZE, seed_states
 from kitetow.config import Config
 from kitetow.physics.decision import N_ACTIONS, apply_action, integrate_interval, reset_state
@@ -134,7 +134,7 @@ _STATUS: tuple[str, ...] = tuple(STATUS_NAMES[k] for k in sorted(STATUS_NAMES))
 _RESET_OPTIONS = frozenset({"x0", "y0", "alpha0_deg", "psi0_deg", "wind_time_offset"})
 
 
-@njit
+@njit_callee
 def box_features(
     s: np.ndarray,
     beta: float,
@@ -181,7 +181,7 @@ def box_features(
         feat[j] = min(max(v, low[j]), high[j])
 
 
-@njit
+@njit_callee
 def _rate_limited(target: float, current: float, lo: float, hi: float, max_step: float) -> float:
     """``target`` clipped to [lo, hi], then to within ``max_step`` of ``current`` (the target
     itself, unchanged, whenever it is within reach)."""
@@ -193,7 +193,7 @@ def _rate_limited(target: float, current: float, lo: float, hi: float, max_step:
     return v
 
 
-@njit
+@njit_callee
 def _grid_interval(grid: np.ndarray, v: float) -> int:
     """The largest j <= n - 2 with grid[j] <= v (0 for a grid of one value)."""
     j = 0
@@ -202,7 +202,7 @@ def _grid_interval(grid: np.ndarray, v: float) -> int:
     return j
 
 
-@njit
+@njit_callee
 def _nearest(grid: np.ndarray, v: float, j: int) -> int:
     """The index of the grid value nearest to ``v`` among j and j + 1 (the lower on a tie)."""
     if j + 1 < grid.shape[0] and grid[j + 1] - v < v - grid[j]:
@@ -210,7 +210,7 @@ def _nearest(grid: np.ndarray, v: float, j: int) -> int:
     return j
 
 
-@njit
+@njit_callee
 def box_controls(
     s: np.ndarray,
     ctrl: np.ndarray,
@@ -250,7 +250,7 @@ def box_controls(
     return cl, cd, ps
 
 
-@njit
+@njit_callee
 def set_controls(
     s: np.ndarray,
     ctrl: np.ndarray,
@@ -278,7 +278,7 @@ def set_controls(
     return cl_tab[ia], cd_tab[ia], psi_tab[ip]
 
 
-@njit
+@njit_callee
 def step_result(
     s: np.ndarray,
     ctrl: np.ndarray,

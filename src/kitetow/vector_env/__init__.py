@@ -39,7 +39,7 @@ from gymnasium.vector.utils import batch_space
 from numba import prange
 from numpy.typing import NDArray
 
-from kitetow._jit import fast_entry, njit, njit_parallel
+from kitetow._jit import fast_entry, njit_callee, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
 from kitetow.env import (
@@ -99,7 +99,7 @@ _RESET_ONLY_KEYS = tuple((k, j) for k, j in RESET_INFO_FLOATS if k not in _STEP_
 
 
 # ----------------------------------------------------------------------------- kernels
-@njit
+@njit_callee
 def _restart(
     i: int,
     env_s: np.ndarray,
@@ -118,13 +118,14 @@ def _restart(
     res: np.ndarray,
 ) -> None:
     """Start a new episode in environment ``i`` from its next kernel stream ``next_rng[i]``."""
-    env_rng[i, :] = next_rng[i]
+    for j in range(env_rng.shape[1]):  # element copies: no shape-check code to compile
+        env_rng[i, j] = next_rng[i, j]
     s = env_s[i]
     x0, y0 = reset_env(s, p, ic, env_rng[i], alpha.shape[0], psi.shape[0])
     reset_result(s, ctrl[i], x0, y0, alpha, psi, edges, codes, low, high, feats[i], res[i])
 
 
-@njit
+@njit_callee
 def _finish(
     i: int,
     same_step: bool,
@@ -155,8 +156,10 @@ def _finish(
         feats[i], res[i],
     )  # fmt: skip
     if same_step and status[i] != RUNNING:
-        final_feats[i, :] = feats[i]
-        final_res[i, :] = res[i]
+        for j in range(feats.shape[1]):
+            final_feats[i, j] = feats[i, j]
+        for j in range(res.shape[1]):
+            final_res[i, j] = res[i, j]
         _restart(i, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi, edges, codes, low, high,
                  feats, res)  # fmt: skip
 
