@@ -27,8 +27,10 @@ from kitetow.deeprl.runs import (
     create_deep_run,
     train_deep_run,
 )
+from kitetow.physics.params import pack
 from kitetow.rl.episode import FLOAT_COLUMNS, INT_COLUMNS
 from kitetow.rl.evaluate import Policy, evaluate, summary
+from kitetow.rl.spaces import ObservationSpace
 from kitetow.runs import load_metrics, load_run_config
 
 from .conftest import tiny_config
@@ -151,6 +153,51 @@ def test_deep_evaluation_flies_the_tabular_test_episodes(observation: str) -> No
         assert np.array_equal(deep[v].values, tab[v].values, equal_nan=True), v
     assert deep.attrs["policy_kind"] == "deep"
     assert summary(deep)["crashes"] == summary(tab)["crashes"]
+
+
+class _GridCommand:
+    """A stand-in Box model: the (alpha, psi) targets [rad] on the grid that the discrete
+    action ``action`` reaches from the observed angles."""
+
+    def __init__(self, cfg: Config, action: int, observation: str) -> None:
+        ph = pack(cfg)
+        self.alpha, self.psi = ph.alpha, ph.psi
+        self.n_beta = ObservationSpace.from_config(cfg).n_beta
+        self.move = (action // 3 - 1, action % 3 - 1)
+        self.observation = observation
+
+    def predict(self, obs: Any, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        assert deterministic
+        n_psi = self.psi.shape[0]
+        if self.observation == "discrete":
+            ia, ip = obs // (self.n_beta * n_psi), (obs // self.n_beta) % n_psi
+        else:  # features alpha, psi, beta (float32 of the applied angles)
+            ia = np.abs(self.alpha[None, :] - obs[:, :1]).argmin(axis=1)
+            ip = np.abs(self.psi[None, :] - obs[:, 1:2]).argmin(axis=1)
+        ja = np.clip(ia + self.move[0], 0, self.alpha.shape[0] - 1)
+        jp = np.clip(ip + self.move[1], 0, n_psi - 1)
+        # float64: a float32 command misses the grid value by up to 1e-8 rad (another flight)
+        return np.stack([self.alpha[ja], self.psi[jp]], axis=1), None
+
+
+@pytest.mark.parametrize("observation", ["discrete", "box"])
+def test_box_commands_on_the_grid_fly_the_tabular_test_episodes(observation: str) -> None:
+    """Box commands to the grid values of a discrete action fly its episodes, bit for bit;
+    ``dec_action`` records the grid move each command made."""
+    cfg = parse_config({"seed": 2, "evaluate": {"episodes": 4, "duration": 6.0}})
+    action = 2  # alpha down, psi up: both reach the end of their grid in some episodes
+    model = _GridCommand(cfg, action, observation)
+    deep = evaluate_deep(cfg, DeepPolicy("g", model, "sac", observation, action="box"), chunk=3)
+    tab = evaluate(cfg, Policy.constant(action))
+    for v in tab.data_vars:
+        if v != "dec_action":
+            assert np.array_equal(deep[v].values, tab[v].values, equal_nan=True), v
+    ia, ip = tab["dec_i_alpha"].values.astype(int), tab["dec_i_psi"].values.astype(int)
+    da = np.clip(ia - 1, 0, model.alpha.shape[0] - 1) - ia
+    dp = np.clip(ip + 1, 0, model.psi.shape[0] - 1) - ip
+    made = np.where(tab["dec_action"].values >= 0, 3 * (da + 1) + dp + 1, -1)
+    assert np.array_equal(deep["dec_action"].values, made)
+    assert set(np.unique(made)) >= {action, 5}  # both the full move and psi alone occur
 
 
 def test_cli_train_and_evaluate_a_deep_run(tmp_path: Path) -> None:

@@ -4,22 +4,30 @@ The episodes are those of :func:`kitetow.rl.evaluate.evaluate` for the same conf
 seed and protocol: :func:`kitetow.rl.evaluate.episode_streams` gives the initial-condition
 vector and one environment stream per episode, the episode starts through
 :func:`kitetow.rl.episode.reset_env` with that stream (vehicle start, random alpha0 and psi0,
-flow-time offset), and the same stream feeds the wind noise. Every decision is one
-:func:`kitetow.env.env_step`, the compiled step of the Gymnasium environment (decision,
-reward, penalty and observation), so the model sees exactly the observations it was trained
-on, and the flight is the one a tabular policy choosing the same actions would fly (the tests
-check this against the compiled evaluator, bit for bit).
+flow-time offset), and the same stream feeds the wind noise. All episodes advance together:
+one call of the vector environment's compiled step (:func:`kitetow.vector_env.vector_step`,
+the scalar kernel, in parallel over the episodes) per decision applies every episode's action
+(:func:`kitetow.env.set_controls`: the Discrete(9) grid move, or a Box command through
+:func:`kitetow.env.box_controls`, rate-limited as in training), integrates the decision and
+computes the reward, penalty and observation. So the model sees exactly the observations it
+was trained on, and the flight is the one a tabular policy choosing the same actions would fly
+(the tests check this against the compiled evaluator, bit for bit, for discrete actions and
+for Box commands on the grid).
 
-The model chooses with ``predict(deterministic=True)``; one forward pass serves the running
-episodes of a chunk together. The records (per episode, per decision and the trajectory) and
-the dataset are those of the tabular evaluation (:func:`kitetow.rl.evaluate.records_dataset`),
-so :func:`kitetow.rl.evaluate.summary`, the figures and ``kitetow evaluate`` read them alike.
+The model chooses with ``predict(deterministic=True)``, one forward pass per block of
+``chunk`` episodes and decision, always on ``chunk`` rows (finished and missing episodes keep
+a placeholder row), so an episode's actions do not depend on the other episodes or on their
+number. The records (per episode, per decision and the trajectory) and the dataset are those
+of the tabular evaluation (:func:`kitetow.rl.evaluate.records_dataset`), so
+:func:`kitetow.rl.evaluate.summary`, the figures and ``kitetow evaluate`` read them alike. For
+a Box policy ``dec_action`` is the grid move its command made (the change of the nearest grid
+indices, as a Discrete(9) index) and the trajectory's ``alpha``, ``psi`` are the applied
+continuous angles.
 """
 
 from __future__ import annotations
 
 import hashlib
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +40,6 @@ from numpy.typing import NDArray
 from kitetow._jit import fast_entry
 from kitetow.config import Config
 from kitetow.deeprl.algos import deeprl_section, load_model
-from kitetow.deeprl.envs import make_kitetow_env
 from kitetow.physics.integrators import get_integrator
 from kitetow.physics.layout import (
     CRASHED,
@@ -46,7 +53,6 @@ from kitetow.physics.layout import (
     S_KY,
     S_KZ,
     S_N_FALLBACK,
-    S_SINBETA,
     S_T,
     S_TENSION,
     S_VX,
@@ -98,8 +104,6 @@ from kitetow.rl.evaluate import (
     eval_defaults,
     records_dataset,
 )
-from kitetow.rl.rewards import reward_params
-from kitetow.rl.spaces import beta_bin, observe_state
 
 
 @dataclass(frozen=True)
@@ -189,19 +193,17 @@ def evaluate_deep(
     arguments and defaults: ``config.evaluate.episodes`` episodes of
     ``config.evaluate.duration`` [s], seed ``config.seed + 1``), the same dataset.
 
-    ``chunk`` episodes are flown side by side (one forward pass per decision for all of
-    them); ``progress(done, total)`` is called after each chunk.
+    Discrete and Box actions alike (``policy.action``). All episodes are flown side by side,
+    one compiled step for all of them per decision; the model sees blocks of ``chunk``
+    episodes (one forward pass per block and decision, always ``chunk`` rows), so the results
+    depend on ``chunk`` at most through the rounding of the network's batched arithmetic, not
+    on ``n_episodes``. ``progress(done, total)`` is called whenever episodes end.
     """
     n_ep = config.evaluate.episodes if n_episodes is None else int(n_episodes)
     if n_ep < 1:
         raise ValueError(f"n_episodes = {n_ep}: must be >= 1")
     if every < 1:
         raise ValueError(f"every = {every}: must be >= 1 decision")
-    if policy.action != "discrete":
-        raise ValueError(
-            f"policy {policy.name!r}: action space {policy.action!r}; the test episodes are "
-            "flown with the environment's Discrete(9) actions"
-        )
     t_ep, seed, wind = eval_defaults(config, duration, seed, wind)
     ic, env_rng, _, offset = episode_streams(config, n_ep, seed, protocol, wind)
     recs = fly_episodes(
@@ -229,10 +231,15 @@ def fly_episodes(
     :func:`kitetow.rl.evaluate.run_episodes` (every episode recorded).
 
     ``ic`` is the initial-condition vector, ``duration`` the episode length [s], ``every``
-    the trajectory sampling interval [decisions].
+    the trajectory sampling interval [decisions]. All episodes advance together, one call of
+    the vector environment's compiled step (:func:`kitetow.vector_env.vector_step`, the scalar
+    kernel, in parallel over the episodes) per decision; the model chooses the actions in
+    blocks of ``chunk`` episodes (see :func:`evaluate_deep`).
     """
     from kitetow.env import (
-        BOX_FEATURES,
+        C_ALPHA,
+        C_PSI,
+        N_CTRL,
         N_V,
         V_BETA,
         V_DX,
@@ -242,137 +249,175 @@ def fly_episodes(
         V_PENALTY,
         V_POWER,
         V_REWARD,
-        env_step,
+        EnvSetup,
+        reset_result,
     )
+    from kitetow.physics.decision import BATCH_FUSED
+    from kitetow.vector_env import MODE_IDLE, MODE_STEP, vector_step
 
-    env = make_kitetow_env(
-        config, observation=policy.observation, features=policy.features, duration=duration,
-        wind=wind,
+    setup = EnvSetup.build(
+        config, observation=policy.observation, features=policy.features,
+        action=policy.action, wind=wind, duration=duration,
     )  # fmt: skip
-    ph = env.physics
-    edges = np.ascontiguousarray(env.discretisation.beta_edges, dtype=np.float64)
-    n_psi = ph.psi.shape[0]
-    box = policy.observation == "box"
-    codes = np.asarray([BOX_FEATURES[f][0] for f in env.features], dtype=np.int64)
-    low = env.observation_space.low.astype(np.float64) if box else np.zeros(0)
-    high = env.observation_space.high.astype(np.float64) if box else np.zeros(0)
-    rp = reward_params(config)
-    step = get_integrator(config.integrator.scheme)
-    wdata = tuple(wind.data)
+    ph = setup.phys
+    edges = setup.space.beta_edges
+    n_beta = int(edges.shape[0]) - 1
     n_ep = int(env_rng.shape[0])
     n_dec = decisions_per_episode(config, duration)
     n_samples = (n_dec - 1) // every + 3
+    box_obs = policy.observation == "box"
+    box_act = policy.action == "box"
     ef = np.full((n_ep, N_EF), np.nan)
     ei = np.zeros((n_ep, N_EI), dtype=np.int64)
     dec_i = np.full((n_ep, n_dec, 4), -1, dtype=np.int8)
     dec_f = np.full((n_ep, n_dec, N_DF), np.nan)
     traj = np.full((n_ep, n_samples, N_TR), np.nan)
+    nf = len(setup.features)
     s = np.zeros((n_ep, N_STATE))
-    out = np.zeros((n_ep, N_OUT))
+    ctrl = np.zeros((n_ep, N_CTRL))
+    acts = np.zeros((n_ep, 2))
+    modes = np.full(n_ep, MODE_IDLE, dtype=np.int64)
+    outs = np.zeros((n_ep, N_OUT))
+    status = np.zeros(n_ep, dtype=np.int64)
     res = np.zeros((n_ep, N_V))
-    feat = np.zeros((n_ep, codes.shape[0]))
-
-    def args(i: int, a: int) -> tuple[Any, ...]:
-        return (
-            s[i], ph.p, ph.cl, ph.cd, ph.psi, ph.alpha, a, step, wind.kernel, wdata,
-            env_rng[i], out[i], rp, edges, codes, low, high, feat[i], res[i],
+    feats = np.zeros((n_ep, nf))
+    final_res = np.zeros((n_ep, N_V))
+    final_feats = np.zeros((n_ep, nf))
+    next_rng = env_rng.copy()  # no restarts: the kernel never reads it
+    x0 = np.zeros(n_ep)
+    for i in range(n_ep):
+        x0[i], y0 = reset_env_py(s[i], ph.p, ic, env_rng[i], ph.n_alpha, ph.n_psi)
+        reset_result(
+            s[i], ctrl[i], x0[i], y0, ph.alpha, ph.psi, edges, setup.codes, setup.low,
+            setup.high, feats[i], res[i],
         )  # fmt: skip
+        ef[i, EF_X0], ef[i, EF_Y0], ef[i, EF_T0] = x0[i], y0, s[i, S_WIND_T0]
+    ei[:, EI_ALPHA0] = s[:, S_IALPHA]
+    ei[:, EI_PSI0] = s[:, S_IPSI]
 
-    def sample(i: int, rec: int, beta: float, power: float) -> None:
-        si = s[i]
-        tr = traj[i, rec]
-        tr[TR_T], tr[TR_KX], tr[TR_KY], tr[TR_KZ] = si[S_T], si[S_KX], si[S_KY], si[S_KZ]
-        tr[TR_VX], tr[TR_VY] = si[S_VX], si[S_VY]
-        tr[TR_ALPHA] = ph.alpha[int(si[S_IALPHA])]
-        tr[TR_PSI] = ph.psi[int(si[S_IPSI])]
-        tr[TR_BETA], tr[TR_TENSION], tr[TR_POWER] = beta, si[S_TENSION], power
+    def sample(rows: NDArray[np.int64], recs: NDArray[np.int64], beta: Any, power: Any) -> None:
+        si = s[rows]
+        tr = np.empty((rows.shape[0], N_TR))
+        tr[:, TR_T], tr[:, TR_KX], tr[:, TR_KY] = si[:, S_T], si[:, S_KX], si[:, S_KY]
+        tr[:, TR_KZ], tr[:, TR_VX], tr[:, TR_VY] = si[:, S_KZ], si[:, S_VX], si[:, S_VY]
+        tr[:, TR_ALPHA], tr[:, TR_PSI] = ctrl[rows, C_ALPHA], ctrl[rows, C_PSI]
+        tr[:, TR_BETA], tr[:, TR_TENSION], tr[:, TR_POWER] = beta, si[:, S_TENSION], power
+        traj[rows, recs] = tr
 
-    call: Any = None
-    for lo in range(0, n_ep, max(1, int(chunk))):
-        idx = list(range(lo, min(n_ep, lo + max(1, int(chunk)))))
-        beta = dict.fromkeys(idx, 0.0)  # at rest no step has run (see kitetow.rl.spaces)
-        ret = dict.fromkeys(idx, 0.0)
-        path = dict.fromkeys(idx, 0.0)
-        zsum = dict.fromkeys(idx, 0.0)
-        rec = dict.fromkeys(idx, 1)
-        obs: dict[int, Any] = {}
-        for i in idx:
-            x0, y0 = reset_env_py(s[i], ph.p, ic, env_rng[i], ph.n_alpha, ph.n_psi)
-            ef[i, EF_X0], ef[i, EF_Y0], ef[i, EF_T0] = x0, y0, s[i, S_WIND_T0]
-            ei[i, EI_ALPHA0], ei[i, EI_PSI0] = int(s[i, S_IALPHA]), int(s[i, S_IPSI])
-            sample(i, 0, 0.0, 0.0)
-            obs[i] = _first_observation(env, s[i], box, edges, n_psi, codes, low, high, feat[i])
-        running = list(idx)
-        k = 0
-        while running:
-            batch = np.asarray([obs[i] for i in running])
-            actions, _ = policy.model.predict(batch, deterministic=True)
-            still = []
-            for i, a in zip(running, np.asarray(actions).reshape(-1).tolist(), strict=True):
-                ia, ip = int(s[i, S_IALPHA]), int(s[i, S_IPSI])
-                ib = int(beta_bin(beta[i], edges))
-                if call is None:  # the dispatcher once, then the entry point for these types
-                    status = env_step(*args(i, int(a)))
-                    call = fast_entry(env_step, args(i, int(a)))
-                else:
-                    status = call(*args(i, int(a)))
-                v = res[i]
-                r = float(v[V_REWARD])
-                if k < n_dec:
-                    dec_i[i, k] = (ia, ip, ib, int(a))
-                    dec_f[i, k, DF_BETA], dec_f[i, k, DF_REWARD] = beta[i], r
-                ret[i] += r
-                path[i] += math.sqrt(v[V_DX] ** 2 + v[V_DY] ** 2)
-                zsum[i] += v[V_KZ]
-                beta[i] = float(v[V_BETA])
-                if ((k + 1) % every == 0 or status != RUNNING) and rec[i] < n_samples:
-                    sample(i, rec[i], beta[i], float(v[V_POWER]))
-                    rec[i] += 1
-                if status == RUNNING:
-                    obs[i] = int(v[V_OBS]) if not box else feat[i].astype(np.float32)
-                    still.append(i)
-                    continue
-                si = s[i]
-                t_end = float(si[S_T])
-                ret[i] += float(v[V_PENALTY])
-                ef[i, EF_DIST], ef[i, EF_PATH], ef[i, EF_RET] = (
-                    si[S_VX] - ef[i, EF_X0],
-                    path[i],
-                    ret[i],
-                )
-                ef[i, EF_DUR] = t_end
-                ef[i, EF_CRASH_T] = t_end if status == CRASHED else np.nan
-                ef[i, EF_POWER] = si[S_WORK] / t_end if t_end > 0.0 else 0.0
-                ef[i, EF_HEIGHT] = zsum[i] / (k + 1)
-                ef[i, EF_X], ef[i, EF_Y] = si[S_VX], si[S_VY]
-                ei[i, EI_LEN] = k + 1
-                ei[i, EI_CRASHED] = int(status == CRASHED)
-                ei[i, EI_NONFINITE] = int(status == NONFINITE)
-                ei[i, EI_FALLBACK] = int(si[S_N_FALLBACK])
-            running = still
-            k += 1
+    everyone = np.arange(n_ep)
+    sample(everyone, np.zeros(n_ep, dtype=np.int64), 0.0, 0.0)
+    rec = np.ones(n_ep, dtype=np.int64)
+    args = (
+        s, ctrl, acts, modes, setup.ap, ph.p, ph.cl, ph.cd, ph.psi, ph.alpha,
+        get_integrator(config.integrator.scheme), wind.kernel, tuple(wind.data), env_rng,
+        next_rng, ic, BATCH_FUSED[0], BATCH_FUSED[1], outs, status, setup.rp, edges,
+        setup.codes, setup.low, setup.high, feats, res, False, final_feats, final_res,
+    )  # fmt: skip
+    vector_step(*args)  # every mode idle: compiles (or loads) the kernel, touches nothing
+    call = fast_entry(vector_step, args)
+
+    chunk = max(1, int(chunk))
+    n_blocks = (n_ep + chunk - 1) // chunk
+    width = n_blocks * chunk  # the model always sees blocks of ``chunk`` rows
+    obs = np.zeros((width, nf), dtype=np.float32) if box_obs else np.zeros(width, dtype=np.int64)
+    chosen = np.zeros((width, 2)) if box_act else np.zeros(width, dtype=np.int64)
+
+    def observe(rows: NDArray[np.int64]) -> None:
+        if box_obs:
+            obs[rows] = feats[rows].astype(np.float32)
+        else:
+            obs[rows] = res[rows, V_OBS].astype(np.int64)
+
+    observe(everyone)
+    running = np.ones(n_ep, dtype=np.bool_)
+    beta = np.zeros(n_ep)  # at rest no step has run (see kitetow.rl.spaces)
+    ret = np.zeros(n_ep)
+    path = np.zeros(n_ep)
+    zsum = np.zeros(n_ep)
+    k = 0
+    done = 0
+    while done < n_ep:
+        run = np.flatnonzero(running)
+        for b in np.unique(run // chunk).tolist():
+            lo = b * chunk
+            chosen[lo : lo + chunk] = _predict(policy, obs[lo : lo + chunk], box_act)
+        ia = s[run, S_IALPHA].astype(np.int64)
+        ip = s[run, S_IPSI].astype(np.int64)
+        ib = res[run, V_OBS].astype(np.int64) % n_beta  # the bin of the observed beta
+        if box_act:
+            acts[run] = chosen[run]
+        else:
+            acts[run, 0] = chosen[run]
+        modes[:] = MODE_IDLE
+        modes[run] = MODE_STEP
+        call(*args)
+        v = res[run]
+        r = v[:, V_REWARD]
+        if box_act:  # the grid move the command made, as a Discrete(9) index
+            da = np.clip(s[run, S_IALPHA].astype(np.int64) - ia, -1, 1)
+            dp = np.clip(s[run, S_IPSI].astype(np.int64) - ip, -1, 1)
+            a = 3 * (da + 1) + (dp + 1)
+        else:
+            a = chosen[run]
+        if k < n_dec:
+            dec_i[run, k] = np.stack([ia, ip, ib, a], axis=1)
+            dec_f[run, k, DF_BETA] = beta[run]
+            dec_f[run, k, DF_REWARD] = r
+        ret[run] += r
+        path[run] += np.sqrt(v[:, V_DX] ** 2 + v[:, V_DY] ** 2)
+        zsum[run] += v[:, V_KZ]
+        beta[run] = v[:, V_BETA]
+        st = status[run]
+        sampled = run[(((k + 1) % every == 0) | (st != RUNNING)) & (rec[run] < n_samples)]
+        if sampled.size:
+            sample(sampled, rec[sampled], beta[sampled], res[sampled, V_POWER])
+            rec[sampled] += 1
+        ended = run[st != RUNNING]
+        observe(run[st == RUNNING])
+        k += 1
+        if not ended.size:
+            continue
+        running[ended] = False
+        ret[ended] += res[ended, V_PENALTY]
+        se = s[ended]
+        code = status[ended]
+        t_end = se[:, S_T]
+        ef[ended, EF_DIST] = se[:, S_VX] - x0[ended]
+        ef[ended, EF_PATH] = path[ended]
+        ef[ended, EF_RET] = ret[ended]
+        ef[ended, EF_DUR] = t_end
+        ef[ended, EF_CRASH_T] = np.where(code == CRASHED, t_end, np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ef[ended, EF_POWER] = np.where(t_end > 0.0, se[:, S_WORK] / t_end, 0.0)
+        ef[ended, EF_HEIGHT] = zsum[ended] / k
+        ef[ended, EF_X], ef[ended, EF_Y] = se[:, S_VX], se[:, S_VY]
+        ei[ended, EI_LEN] = k
+        ei[ended, EI_CRASHED] = code == CRASHED
+        ei[ended, EI_NONFINITE] = code == NONFINITE
+        ei[ended, EI_FALLBACK] = se[:, S_N_FALLBACK]
+        done += int(ended.size)
         if progress is not None:
-            progress(idx[-1] + 1, n_ep)
+            progress(done, n_ep)
     return EpisodeRecords(ef, ei, dec_i, dec_f, traj)
 
 
-def _first_observation(
-    env: Any,
-    s: NDArray[np.float64],
-    box: bool,
-    edges: NDArray[np.float64],
-    n_psi: int,
-    codes: NDArray[np.int64],
-    low: NDArray[np.float64],
-    high: NDArray[np.float64],
-    feat: NDArray[np.float64],
-) -> Any:
-    """The observation at the start of an episode, as the environment's ``reset`` makes it."""
-    from kitetow.env import box_features
-
-    if not box:
-        return int(observe_state(s, edges, n_psi))
-    beta = math.asin(min(1.0, max(-1.0, float(s[S_SINBETA]))))
-    ph = env.physics
-    box_features(s, beta, ph.alpha, ph.psi, codes, low, high, feat)
-    return feat.astype(np.float32)
+def _predict(policy: DeepPolicy, obs: Any, box: bool) -> Any:
+    """The model's actions for a block of observations, checked: ``(n, 2)`` finite (alpha,
+    psi) targets [rad] for Box actions, ``(n,)`` integers in [0, 9) for Discrete ones."""
+    actions, _ = policy.model.predict(obs, deterministic=True)
+    a = np.asarray(actions)
+    n = obs.shape[0]
+    if box:
+        a = a.reshape(n, -1) if a.size == 2 * n else a
+        if a.shape != (n, 2) or not np.all(np.isfinite(a)):
+            raise ValueError(
+                f"policy {policy.name!r}: predict gave actions of shape {a.shape} (finite: "
+                f"{bool(np.all(np.isfinite(a)))}); expected {n} finite (alpha, psi) rows [rad]"
+            )
+        return a.astype(np.float64)
+    a = a.reshape(-1)
+    if a.shape != (n,) or not np.issubdtype(a.dtype, np.integer) or a.min() < 0 or a.max() > 8:
+        raise ValueError(
+            f"policy {policy.name!r}: predict gave {a!r}; expected {n} integers in [0, 9)"
+        )
+    return a.astype(np.int64)
