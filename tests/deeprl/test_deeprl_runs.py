@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 
 from kitetow.cli import app
 from kitetow.config import Config, dump_config, load_config, parse_config
-from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep
+from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep, load_deep_policy
 from kitetow.deeprl.runs import (
     CHECKPOINT_JSON,
     MODEL_FILE,
@@ -34,16 +34,6 @@ from kitetow.rl.spaces import ObservationSpace
 from kitetow.runs import load_metrics, load_run_config
 
 from .conftest import tiny_config
-
-
-def _box_actions_available() -> bool:
-    from kitetow.env import KiteTowEnv
-
-    try:
-        KiteTowEnv(action="box")  # type: ignore[call-arg]
-    except TypeError:
-        return False
-    return True
 
 
 def _check_run_dir(run: Path, config: Config, decisions: int) -> dict[str, Any]:
@@ -67,15 +57,18 @@ def _check_run_dir(run: Path, config: Config, decisions: int) -> dict[str, Any]:
     return m
 
 
-@pytest.mark.parametrize("algo", ["ppo", "dqn", "sac"])
-def test_smoke_training_writes_a_run_directory(tmp_path: Path, algo: str) -> None:
-    if algo == "sac" and not _box_actions_available():
-        pytest.skip("KiteTowEnv has no Box actions (action='box')")
-    cfg = tiny_config(algo, total=160)
+@pytest.mark.parametrize(
+    ("algo", "action"),
+    [("ppo", "discrete"), ("dqn", "discrete"), ("sac", "box"), ("td3", "box"), ("ppo", "box")],
+    ids=["ppo", "dqn", "sac", "td3", "ppo-box"],
+)
+def test_smoke_training_writes_a_run_directory(tmp_path: Path, algo: str, action: str) -> None:
+    cfg = tiny_config(algo, total=160, action=action)
     run = create_deep_run(cfg, tmp_path / "run")
     res = train_deep_run(run, progress=False)
     assert res.status == "complete"
-    _check_run_dir(run, cfg, res.decisions)
+    m = _check_run_dir(run, cfg, res.decisions)
+    assert np.all(np.isfinite(m["return"]))
     ck = Checkpoint.load(run)
     assert ck.decisions == res.decisions
     assert (ck.replay_buffer is not None) == (algo != "ppo")
@@ -83,11 +76,44 @@ def test_smoke_training_writes_a_run_directory(tmp_path: Path, algo: str) -> Non
     assert sorted(p.name for p in (run / "checkpoints").iterdir()) == sorted(
         Path(n).name for n in (ck.model, ck.replay_buffer) if n is not None
     )
+    if action == "box":
+        _check_box_evaluation(run, cfg)
+
+
+def _check_box_evaluation(run: Path, cfg: Config) -> None:
+    """A trained Box model flies the test episodes; an episode's flight does not depend on
+    how many others are flown (the model always sees blocks of ``chunk`` rows)."""
+    policy = load_deep_policy(run)
+    assert policy.action == "box"
+    three = evaluate_deep(cfg, policy, chunk=2)
+    assert three.sizes["episode"] == 3
+    assert json.loads(three.attrs["policy_json"])["action"] == "box"
+    assert np.all(np.isfinite(three["distance"].values))
+    assert np.all(three["length"].values >= 1)
+    ph = pack(cfg)
+    alpha = three["alpha"].values
+    ok = np.isfinite(alpha)
+    assert np.all((alpha[ok] >= np.float32(ph.alpha[0])) & (alpha[ok] <= np.float32(ph.alpha[-1])))
+    assert np.all(np.isin(three["dec_action"].values, np.arange(-1, 9)))
+    one = evaluate_deep(cfg, policy, n_episodes=1, chunk=2)
+    for v in one.data_vars:
+        assert np.array_equal(one[v].values, three[v].values[:1], equal_nan=True), v
 
 
 def test_interrupted_run_resumes_and_continues_the_count(tmp_path: Path) -> None:
     cfg = tiny_config("dqn", total=200)
-    run = create_deep_run(cfg, tmp_path / "run")
+    runs = [_interrupted_and_resumed(cfg, tmp_path / name) for name in ("a", "b")]
+    # reproducible: the same checkpoint resumes to the same run
+    ma, mb = load_metrics(runs[0]), load_metrics(runs[1])
+    for k in ma:
+        if k != "wall_time":
+            assert np.array_equal(ma[k], mb[k], equal_nan=True), k
+    for wa, wb in zip(_weights(runs[0]), _weights(runs[1]), strict=True):
+        assert np.array_equal(wa, wb)
+
+
+def _interrupted_and_resumed(cfg: Config, out: Path) -> Path:
+    run = create_deep_run(cfg, out)
     first = train_deep_run(run, progress=False, max_decisions=100)
     assert first.status == "interrupted"
     assert first.exit_code == 130
@@ -105,6 +131,7 @@ def test_interrupted_run_resumes_and_continues_the_count(tmp_path: Path) -> None
     assert np.array_equal(m["distance"][:n0], before["distance"])
     assert m["decisions"][n0] > 100  # episodes after the resume count on from the checkpoint
     assert np.all(np.diff(m["wall_time"]) >= 0)
+    return run
 
 
 def _weights(run: Path) -> list[np.ndarray]:

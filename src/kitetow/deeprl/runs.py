@@ -194,47 +194,64 @@ def _catch_signals(flag: _StopFlag) -> Iterator[None]:
 class _EpisodeLog:
     """Per-episode metrics of the environments, in the columns of a SARSA run.
 
-    ``return`` is the sum of the environment's float64 reward terms (``reward_decision`` +
-    ``reward_crash``); ``eps`` and ``eta`` (tabular schedules) are NaN and ``n_fallback`` is
-    -1 (not reported by the environment)."""
+    Read from the float64 info of every step of the training ``VecEnv``
+    (:attr:`kitetow.vector_env.sb3.KiteTowVecEnv.last_info`): ``return`` is the sum of the
+    environment's reward terms (``reward_decision`` + ``reward_crash``), ``x0`` and ``y0`` the
+    episode's start (its reset info); ``eps`` and ``eta`` (tabular schedules) are NaN and ``n_fallback``
+    is -1 (not reported by the environment)."""
 
     def __init__(self, n_envs: int, episodes: int) -> None:
         self.ret = np.zeros(n_envs)
         self.length = np.zeros(n_envs, dtype=np.int64)
+        self.x0 = np.zeros(n_envs)
         self.y0 = np.zeros(n_envs)
         self.episodes = episodes
         self.rows: list[tuple[Any, ...]] = []
 
-    def step(
-        self, infos: list[dict[str, Any]], dones: Any, decisions: int, wall: float
-    ) -> list[float]:
-        """Account one step of every environment; returns the distances [m] of the episodes
-        that ended with it."""
-        ended = []
-        for i, info in enumerate(infos):
-            self.ret[i] += float(info["reward_decision"]) + float(info["reward_crash"])
-            self.length[i] += 1
-            if self.length[i] == 1:
-                self.y0[i] = float(info["vehicle_y"]) - float(info["vehicle_dy"])
-            if not dones[i]:
-                continue
-            status = info["status"]
-            x = float(info["vehicle_x"])
-            t = float(info["time"])
+    def start(self, info: dict[str, Any]) -> None:
+        """The first episodes begin: ``info`` is the vector env's reset info."""
+        self.ret[:] = 0.0
+        self.length[:] = 0
+        self.x0[:] = info["x0"]
+        self.y0[:] = info["y0"]
+
+    def step(self, info: dict[str, Any], dones: Any, decisions: int, wall: float) -> list[float]:
+        """Account one step of every environment (``info``: the vector env's info of the
+        step); returns the distances [m] of the episodes that ended with it."""
+        n = self.ret.shape[0]
+        ended = np.flatnonzero(np.asarray(dones)).tolist()
+        fin = info.get("final_info", {}) if ended else {}
+
+        def terms(d: dict[str, Any]) -> Any:
+            zero = np.zeros(n)
+            return d.get("reward_decision", zero) + d.get("reward_crash", zero)
+
+        r = terms(info)
+        if ended:
+            r[ended] = terms(fin)[ended]
+        self.ret += r
+        self.length += 1
+        out = []
+        for i in ended:
+            status = fin["status"][i]
+            x = float(fin["vehicle_x"][i])
+            dist = float(fin["distance"][i])
+            t = float(fin["time"][i])
             self.rows.append(
                 (
-                    float(self.ret[i]), float(info["distance"]), x, float(info["vehicle_y"]),
-                    x - float(info["distance"]), float(self.y0[i]), t,
-                    t if status == "crashed" else math.nan, math.nan, math.nan,
-                    int(self.length[i]), int(status == "crashed"), int(status == "nonfinite"),
-                    -1, i, self.episodes, int(decisions), wall,
+                    float(self.ret[i]), dist, x, float(fin["vehicle_y"][i]), float(self.x0[i]),
+                    float(self.y0[i]), t, t if status == "crashed" else math.nan, math.nan,
+                    math.nan, int(self.length[i]), int(status == "crashed"),
+                    int(status == "nonfinite"), -1, i, self.episodes, int(decisions), wall,
                 )
             )  # fmt: skip
-            ended.append(float(info["distance"]))
+            out.append(dist)
             self.episodes += 1
             self.ret[i] = 0.0
             self.length[i] = 0
-        return ended
+            self.x0[i] = float(info["x0"][i])  # the next episode's start
+            self.y0[i] = float(info["y0"][i])
+        return out
 
     def take(self) -> dict[str, NDArray[Any]]:
         """The rows logged since the last call, as metric columns."""
@@ -488,9 +505,12 @@ def train_deep_run(
             self.t_shown = 0.0
             self.d_shown = decisions0
 
+        def _on_training_start(self) -> None:
+            elog.start(venv.last_info)
+
         def _on_step(self) -> bool:
             n = int(self.num_timesteps)
-            recent.extend(elog.step(self.locals["infos"], self.locals["dones"], n, wall()))
+            recent.extend(elog.step(venv.last_info, self.locals["dones"], n, wall()))
             now = time.perf_counter()
             if now - self.t_shown >= 0.5:
                 rate = (n - self.d_shown) / (now - self.t_shown) if self.t_shown else 0.0

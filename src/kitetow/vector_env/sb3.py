@@ -52,7 +52,11 @@ class KiteTowVecEnv(VecEnv):
     ``infos[i]`` always holds ``TimeLimit.truncated``; at the end of an episode also
     ``terminal_observation`` and the last step's ``status``, ``distance`` [m], ``time`` [s],
     ``vehicle_x``, ``vehicle_y`` [m] and ``reward_crash`` [m]. The underlying vector
-    environment is :attr:`vector_env`.
+    environment is :attr:`vector_env`; :attr:`last_info` is its info of the last ``reset`` or
+    step (Gymnasium's dict of float64 arrays with ``_key`` masks; at an episode end the
+    ended environments' rows hold the new episode's reset info and ``final_info`` the last
+    step's), for consumers that need every step's values, e.g. the float64 reward terms
+    ``reward_decision`` and ``reward_crash`` [m].
     """
 
     def __init__(
@@ -73,6 +77,7 @@ class KiteTowVecEnv(VecEnv):
         if seed is not None:
             self.seed(seed)
         self._actions: np.ndarray | None = None
+        self.last_info: dict[str, Any] = {}
 
     # ------------------------------------------------------------------ the VecEnv API
     def reset(self) -> np.ndarray:
@@ -83,6 +88,7 @@ class KiteTowVecEnv(VecEnv):
         if any(o != self._options[0] for o in self._options):
             raise ValueError("set_options: KiteTowVecEnv takes the same options for every env")
         obs, info = self.vector_env.reset(seed=seed_arg, options=options)
+        self.last_info = info
         self.reset_infos = _split_info(info, self.num_envs)
         self._reset_seeds()
         self._reset_options()
@@ -101,6 +107,7 @@ class KiteTowVecEnv(VecEnv):
             actions = actions.reshape(self.num_envs).astype(np.int64, copy=False)
         obs, reward, terminated, truncated, info = self.vector_env.step(actions)
         self._actions = None
+        self.last_info = info
         dones = terminated | truncated
         time_limit = truncated & ~terminated
         infos: list[dict[str, Any]] = [{"TimeLimit.truncated": False} for _ in range(self.num_envs)]
