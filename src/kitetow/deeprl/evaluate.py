@@ -186,7 +186,7 @@ def evaluate_deep(
     protocol: Protocol = "random",
     wind: Any = None,
     every: int = 2,
-    chunk: int = 32,
+    chunk: int = 256,
     progress: Callable[[int, int], None] | None = None,
 ) -> xr.Dataset:
     """:func:`kitetow.rl.evaluate.evaluate` for a deep policy: the same test episodes (same
@@ -197,7 +197,9 @@ def evaluate_deep(
     one compiled step for all of them per decision; the model sees blocks of ``chunk``
     episodes (one forward pass per block and decision, always ``chunk`` rows), so the results
     depend on ``chunk`` at most through the rounding of the network's batched arithmetic, not
-    on ``n_episodes``. ``progress(done, total)`` is called whenever episodes end.
+    on ``n_episodes``. A forward pass through stable-baselines3's ``predict`` costs ~3 ms
+    whatever the rows, so the default block (256) holds the 166 paper episodes at once.
+    ``progress(done, total)`` is called whenever episodes end.
     """
     n_ep = config.evaluate.episodes if n_episodes is None else int(n_episodes)
     if n_ep < 1:
@@ -224,7 +226,7 @@ def fly_episodes(
     duration: float,
     *,
     every: int = 2,
-    chunk: int = 32,
+    chunk: int = 256,
     progress: Callable[[int, int], None] | None = None,
 ) -> EpisodeRecords:
     """One episode per row of ``env_rng`` (advanced in place), as the records of
