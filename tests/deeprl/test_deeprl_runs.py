@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 
 from kitetow.cli import app
 from kitetow.config import Config, dump_config, load_config, parse_config
-from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep
+from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep, load_deep_policy
 from kitetow.deeprl.runs import (
     CHECKPOINT_JSON,
     MODEL_FILE,
@@ -27,21 +27,13 @@ from kitetow.deeprl.runs import (
     create_deep_run,
     train_deep_run,
 )
+from kitetow.physics.params import pack
 from kitetow.rl.episode import FLOAT_COLUMNS, INT_COLUMNS
 from kitetow.rl.evaluate import Policy, evaluate, summary
+from kitetow.rl.spaces import ObservationSpace
 from kitetow.runs import load_metrics, load_run_config
 
 from .conftest import tiny_config
-
-
-def _box_actions_available() -> bool:
-    from kitetow.env import KiteTowEnv
-
-    try:
-        KiteTowEnv(action="box")  # type: ignore[call-arg]
-    except TypeError:
-        return False
-    return True
 
 
 def _check_run_dir(run: Path, config: Config, decisions: int) -> dict[str, Any]:
@@ -65,15 +57,18 @@ def _check_run_dir(run: Path, config: Config, decisions: int) -> dict[str, Any]:
     return m
 
 
-@pytest.mark.parametrize("algo", ["ppo", "dqn", "sac"])
-def test_smoke_training_writes_a_run_directory(tmp_path: Path, algo: str) -> None:
-    if algo == "sac" and not _box_actions_available():
-        pytest.skip("KiteTowEnv has no Box actions (action='box')")
-    cfg = tiny_config(algo, total=160)
+@pytest.mark.parametrize(
+    ("algo", "action"),
+    [("ppo", "discrete"), ("dqn", "discrete"), ("sac", "box"), ("td3", "box"), ("ppo", "box")],
+    ids=["ppo", "dqn", "sac", "td3", "ppo-box"],
+)
+def test_smoke_training_writes_a_run_directory(tmp_path: Path, algo: str, action: str) -> None:
+    cfg = tiny_config(algo, total=160, action=action)
     run = create_deep_run(cfg, tmp_path / "run")
     res = train_deep_run(run, progress=False)
     assert res.status == "complete"
-    _check_run_dir(run, cfg, res.decisions)
+    m = _check_run_dir(run, cfg, res.decisions)
+    assert np.all(np.isfinite(m["return"]))
     ck = Checkpoint.load(run)
     assert ck.decisions == res.decisions
     assert (ck.replay_buffer is not None) == (algo != "ppo")
@@ -81,11 +76,44 @@ def test_smoke_training_writes_a_run_directory(tmp_path: Path, algo: str) -> Non
     assert sorted(p.name for p in (run / "checkpoints").iterdir()) == sorted(
         Path(n).name for n in (ck.model, ck.replay_buffer) if n is not None
     )
+    if action == "box":
+        _check_box_evaluation(run, cfg)
+
+
+def _check_box_evaluation(run: Path, cfg: Config) -> None:
+    """A trained Box model flies the test episodes; an episode's flight does not depend on
+    how many others are flown (the model always sees blocks of ``chunk`` rows)."""
+    policy = load_deep_policy(run)
+    assert policy.action == "box"
+    three = evaluate_deep(cfg, policy, chunk=2)
+    assert three.sizes["episode"] == 3
+    assert json.loads(three.attrs["policy_json"])["action"] == "box"
+    assert np.all(np.isfinite(three["distance"].values))
+    assert np.all(three["length"].values >= 1)
+    ph = pack(cfg)
+    alpha = three["alpha"].values
+    ok = np.isfinite(alpha)
+    assert np.all((alpha[ok] >= np.float32(ph.alpha[0])) & (alpha[ok] <= np.float32(ph.alpha[-1])))
+    assert np.all(np.isin(three["dec_action"].values, np.arange(-1, 9)))
+    one = evaluate_deep(cfg, policy, n_episodes=1, chunk=2)
+    for v in one.data_vars:
+        assert np.array_equal(one[v].values, three[v].values[:1], equal_nan=True), v
 
 
 def test_interrupted_run_resumes_and_continues_the_count(tmp_path: Path) -> None:
     cfg = tiny_config("dqn", total=200)
-    run = create_deep_run(cfg, tmp_path / "run")
+    runs = [_interrupted_and_resumed(cfg, tmp_path / name) for name in ("a", "b")]
+    # reproducible: the same checkpoint resumes to the same run
+    ma, mb = load_metrics(runs[0]), load_metrics(runs[1])
+    for k in ma:
+        if k != "wall_time":
+            assert np.array_equal(ma[k], mb[k], equal_nan=True), k
+    for wa, wb in zip(_weights(runs[0]), _weights(runs[1]), strict=True):
+        assert np.array_equal(wa, wb)
+
+
+def _interrupted_and_resumed(cfg: Config, out: Path) -> Path:
+    run = create_deep_run(cfg, out)
     first = train_deep_run(run, progress=False, max_decisions=100)
     assert first.status == "interrupted"
     assert first.exit_code == 130
@@ -103,6 +131,7 @@ def test_interrupted_run_resumes_and_continues_the_count(tmp_path: Path) -> None
     assert np.array_equal(m["distance"][:n0], before["distance"])
     assert m["decisions"][n0] > 100  # episodes after the resume count on from the checkpoint
     assert np.all(np.diff(m["wall_time"]) >= 0)
+    return run
 
 
 def _weights(run: Path) -> list[np.ndarray]:
@@ -151,6 +180,51 @@ def test_deep_evaluation_flies_the_tabular_test_episodes(observation: str) -> No
         assert np.array_equal(deep[v].values, tab[v].values, equal_nan=True), v
     assert deep.attrs["policy_kind"] == "deep"
     assert summary(deep)["crashes"] == summary(tab)["crashes"]
+
+
+class _GridCommand:
+    """A stand-in Box model: the (alpha, psi) targets [rad] on the grid that the discrete
+    action ``action`` reaches from the observed angles."""
+
+    def __init__(self, cfg: Config, action: int, observation: str) -> None:
+        ph = pack(cfg)
+        self.alpha, self.psi = ph.alpha, ph.psi
+        self.n_beta = ObservationSpace.from_config(cfg).n_beta
+        self.move = (action // 3 - 1, action % 3 - 1)
+        self.observation = observation
+
+    def predict(self, obs: Any, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        assert deterministic
+        n_psi = self.psi.shape[0]
+        if self.observation == "discrete":
+            ia, ip = obs // (self.n_beta * n_psi), (obs // self.n_beta) % n_psi
+        else:  # features alpha, psi, beta (float32 of the applied angles)
+            ia = np.abs(self.alpha[None, :] - obs[:, :1]).argmin(axis=1)
+            ip = np.abs(self.psi[None, :] - obs[:, 1:2]).argmin(axis=1)
+        ja = np.clip(ia + self.move[0], 0, self.alpha.shape[0] - 1)
+        jp = np.clip(ip + self.move[1], 0, n_psi - 1)
+        # float64: a float32 command misses the grid value by up to 1e-8 rad (another flight)
+        return np.stack([self.alpha[ja], self.psi[jp]], axis=1), None
+
+
+@pytest.mark.parametrize("observation", ["discrete", "box"])
+def test_box_commands_on_the_grid_fly_the_tabular_test_episodes(observation: str) -> None:
+    """Box commands to the grid values of a discrete action fly its episodes, bit for bit;
+    ``dec_action`` records the grid move each command made."""
+    cfg = parse_config({"seed": 2, "evaluate": {"episodes": 4, "duration": 6.0}})
+    action = 2  # alpha down, psi up: both reach the end of their grid in some episodes
+    model = _GridCommand(cfg, action, observation)
+    deep = evaluate_deep(cfg, DeepPolicy("g", model, "sac", observation, action="box"), chunk=3)
+    tab = evaluate(cfg, Policy.constant(action))
+    for v in tab.data_vars:
+        if v != "dec_action":
+            assert np.array_equal(deep[v].values, tab[v].values, equal_nan=True), v
+    ia, ip = tab["dec_i_alpha"].values.astype(int), tab["dec_i_psi"].values.astype(int)
+    da = np.clip(ia - 1, 0, model.alpha.shape[0] - 1) - ia
+    dp = np.clip(ip + 1, 0, model.psi.shape[0] - 1) - ip
+    made = np.where(tab["dec_action"].values >= 0, 3 * (da + 1) + dp + 1, -1)
+    assert np.array_equal(deep["dec_action"].values, made)
+    assert set(np.unique(made)) >= {action, 5}  # both the full move and psi alone occur
 
 
 def test_cli_train_and_evaluate_a_deep_run(tmp_path: Path) -> None:
