@@ -8,6 +8,7 @@
 * :mod:`~kitetow.analysis.animation`: a GIF of one flight (kite, tether, vehicle, tails, clock);
 * :mod:`~kitetow.analysis.wind`: profiles of the wind for the report;
 * :mod:`~kitetow.analysis.report`: ``report.md`` and a self-contained ``report.html``;
-* :mod:`~kitetow.analysis.reproduce`: the one-command pipeline (``kitetow reproduce``);
+* :mod:`~kitetow.analysis.reproduce`: the one-command pipeline (``kitetow reproduce``): its
+  scales, steps, numbers, figures and report text, one module each;
 * :mod:`~kitetow.analysis.trajectory`: the figure of a single fixed-control flight.
 """

@@ -63,7 +63,7 @@ def evaluate_cmd(
     a decimated trajectory. Ctrl-C stops (files already written are kept).
     """
     from kitetow.analysis.evaluation import EvalSettings, evaluate_run
-    from kitetow.analysis.reproduce import _Reporter
+    from kitetow.analysis.reproduce import Reporter
     from kitetow.rl.evaluate import summary
     from kitetow.runs import load_run_config
 
@@ -72,7 +72,7 @@ def evaluate_cmd(
     if method not in ("linear", "mean", "mode"):
         fail(f"--method {method!r}: valid: linear, mean, mode")
     names = policy or ["learned"]
-    rep = _Reporter(progress, printer(console))
+    rep = Reporter(progress, printer(console))
     cfg = load_run_config(run)
     settings = EvalSettings.from_config(
         cfg,
