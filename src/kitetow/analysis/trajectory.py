@@ -6,6 +6,8 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
+from kitetow.analysis import figures as _figures
+
 
 def trajectory_figure(traj: xr.Dataset, title: str | None = None) -> Figure:
     """3-D path of kite and vehicle, a top view, and height/speed/tension over time."""
@@ -41,7 +43,4 @@ def trajectory_figure(traj: xr.Dataset, title: str | None = None) -> Figure:
 
 def save_figure(fig: Figure, stem: str) -> list[str]:
     """Write ``stem.png`` (150 dpi) and ``stem.pdf``; returns the paths."""
-    paths = [f"{stem}.png", f"{stem}.pdf"]
-    fig.savefig(paths[0], dpi=150)
-    fig.savefig(paths[1])
-    return paths
+    return _figures.save_figure(fig, stem, dpi=150)

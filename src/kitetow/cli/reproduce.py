@@ -61,7 +61,7 @@ def reproduce_cmd(
 
     Ctrl-C stops with a checkpoint; the same command again continues where it stopped.
     """
-    from kitetow.analysis.reproduce import reproduce
+    from kitetow.analysis.reproduce import POLICY_ORDER, reproduce
 
     try:
         res = reproduce(
@@ -76,7 +76,7 @@ def reproduce_cmd(
     ev = res["evaluation"]
     parts = [
         f"{n} {ev[n]['distance_median_m']:.0f} m ({ev[n]['crashes']} crashes)"
-        for n in ("learned", "distilled", "mixed", "fixed", "random")
+        for n in POLICY_ORDER
         if n in ev
     ]
     console.print("median distance: " + ", ".join(parts))
