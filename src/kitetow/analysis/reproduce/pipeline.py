@@ -29,7 +29,7 @@ from kitetow.analysis.reproduce.scale import (
     Scale,
     scale_config,
 )
-from kitetow.config import dump_config, load_config
+from kitetow.config import Config, dump_config, load_config
 
 
 # ----------------------------------------------------------------------------- wind
@@ -110,7 +110,7 @@ def reproduce(
     KeyboardInterrupt
         Ctrl-C during an evaluation (the files written so far are kept; re-run to continue).
     """
-    from kitetow.runs import check_output_dir, create_run, train_run
+    from kitetow.runs import check_output_dir
 
     if scale not in SCALES:
         raise ReproduceError(f"--scale {scale!r}: valid: {', '.join(SCALES)}")
@@ -145,69 +145,11 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     dump_config(cfg, cfg_path)
     with rep.step(f"train: {sc.budget:.3g} decisions, {sc.n_envs} environment(s)"):
-        status_path = run_dir / "status.json"
-        done = status_path.exists() and (
-            json.loads(status_path.read_text()).get("status") == "complete"
-        )
-        if not done:
-            resume = (run_dir / "checkpoint.npz").exists()
-            command = reproduce_command(out, scale, wind, seed, n_envs)
-            if not resume and not (run_dir / "config.toml").exists():
-                create_run(cfg, run_dir, command=command)
-            if progress:
-                rep.say(
-                    "loading the kernels (compiled on the first run after an install, ~30 s) ..."
-                )
-            trainer = None
-            if sc.select_snapshots:
-                from kitetow.analysis.evaluation import SNAPSHOT_DIR, SnapshotTrainer
-
-                trainer = SnapshotTrainer(
-                    cfg,
-                    source,
-                    run_dir / SNAPSHOT_DIR,
-                    sc.budget // 2,
-                    max(round(sc.budget * sc.snapshot_every), 1),
-                )
-            res = train_run(
-                run_dir, resume=resume, progress=progress, trainer=trainer, wind=source,
-                log=rep.say, resume_command=shlex.join(command),
-            )  # fmt: skip
-            if res.status != "complete":
-                return {"status": res.status, "run_dir": str(run_dir)}
-    if sc.select_snapshots:
-        from kitetow.analysis.evaluation import (
-            SELECTED_Q,
-            SELECTION_JSON,
-            EvalSettings,
-            select_snapshot,
-        )
-
-        # seeds: test episodes seed + 1, validation seed + 2, second round seed + 3
-        val = EvalSettings.from_config(
-            cfg, sc.validation_episodes, sc.eval_duration, cfg.seed + 2, sc.protocol, 8
-        )
-        final_val = EvalSettings.from_config(
-            cfg, sc.finalist_episodes, sc.eval_duration, cfg.seed + 3, sc.protocol, 8
-        )
-        sel_json = run_dir / SELECTION_JSON
-        if (run_dir / SELECTED_Q).exists() and sel_json.exists():
-            selection = json.loads(sel_json.read_text())
-        else:
-            with rep.step(
-                f"select: greedy snapshots on {val.episodes} validation episodes"
-            ), rep.bars() as factory:  # fmt: skip
-                selection = select_snapshot(
-                    run_dir,
-                    val,
-                    finalists=sc.finalists if sc.finalist_episodes else 0,
-                    final_settings=final_val,
-                    wind=source,
-                    progress_factory=factory,
-                    log=rep.say,
-                )
-    else:
-        selection = None
+        command = reproduce_command(out, scale, wind, seed, n_envs)
+        status = _train(run_dir, cfg, sc, source, command, progress, rep)
+        if status != "complete":
+            return {"status": status, "run_dir": str(run_dir)}
+    selection = _select(run_dir, cfg, sc, source, rep) if sc.select_snapshots else None
     results = analyze(
         run_dir, out, protocol=sc.protocol, every=sc.every, wind=source, reporter=rep,
         extra={"scale": scale, "wind": choice, "scale_settings": asdict(sc),
@@ -217,6 +159,79 @@ def reproduce(
     results["wall_time_s"] = round(time.perf_counter() - t_start, 1)
     write_outputs(results, out, rep)
     return results
+
+
+def _train(
+    run_dir: Path,
+    cfg: Config,
+    sc: Scale,
+    source: Any,
+    command: list[str],
+    progress: bool,
+    rep: Reporter,
+) -> str:
+    """Train the run in ``run_dir`` unless it is complete: create it (``command`` is the one
+    that continues it) or resume it from its checkpoint; returns the run's status."""
+    from kitetow.runs import create_run, train_run
+
+    status_path = run_dir / "status.json"
+    if status_path.exists() and json.loads(status_path.read_text()).get("status") == "complete":
+        return "complete"
+    resume = (run_dir / "checkpoint.npz").exists()
+    if not resume and not (run_dir / "config.toml").exists():
+        create_run(cfg, run_dir, command=command)
+    if progress:
+        rep.say("loading the kernels (compiled on the first run after an install, ~30 s) ...")
+    trainer = None
+    if sc.select_snapshots:
+        from kitetow.analysis.evaluation import SNAPSHOT_DIR, SnapshotTrainer
+
+        trainer = SnapshotTrainer(
+            cfg,
+            source,
+            run_dir / SNAPSHOT_DIR,
+            sc.budget // 2,
+            max(round(sc.budget * sc.snapshot_every), 1),
+        )
+    res = train_run(
+        run_dir, resume=resume, progress=progress, trainer=trainer, wind=source,
+        log=rep.say, resume_command=shlex.join(command),
+    )  # fmt: skip
+    return res.status
+
+
+def _select(run_dir: Path, cfg: Config, sc: Scale, source: Any, rep: Reporter) -> dict[str, Any]:
+    """The snapshot selection of the learned policy (kept in ``run_dir``; made unless an
+    earlier run of the same reproduction made it)."""
+    from kitetow.analysis.evaluation import (
+        SELECTED_Q,
+        SELECTION_JSON,
+        EvalSettings,
+        select_snapshot,
+    )
+
+    # seeds: test episodes seed + 1, validation seed + 2, second round seed + 3
+    val = EvalSettings.from_config(
+        cfg, sc.validation_episodes, sc.eval_duration, cfg.seed + 2, sc.protocol, 8
+    )
+    final_val = EvalSettings.from_config(
+        cfg, sc.finalist_episodes, sc.eval_duration, cfg.seed + 3, sc.protocol, 8
+    )
+    sel_json = run_dir / SELECTION_JSON
+    if (run_dir / SELECTED_Q).exists() and sel_json.exists():
+        return json.loads(sel_json.read_text())
+    with rep.step(
+        f"select: greedy snapshots on {val.episodes} validation episodes"
+    ), rep.bars() as factory:  # fmt: skip
+        return select_snapshot(
+            run_dir,
+            val,
+            finalists=sc.finalists if sc.finalist_episodes else 0,
+            final_settings=final_val,
+            wind=source,
+            progress_factory=factory,
+            log=rep.say,
+        )
 
 
 def reproduce_command(
