@@ -24,7 +24,7 @@ def test_digest_follows_kernel_sources_only(tmp_path: Path) -> None:
     d0 = _jit.source_digest(pkg)
     assert d0 == _jit.source_digest(Path(kitetow.__file__).resolve().parent)
     # an edit of a file with kernels inlined elsewhere (the wind sampler) changes the digest
-    f = pkg / "wind" / "gridded.py"
+    f = pkg / "wind" / "gridded" / "samplers.py"
     f.write_text(f.read_text() + "\n# edited\n")
     d1 = _jit.source_digest(pkg)
     assert d1 != d0

@@ -1,0 +1,338 @@
+"""The compiled gridded-wind samplers and the options that choose and shape them.
+
+:func:`gridded_hold_kernel` and :func:`gridded_linear_kernel` are the samplers
+``kernel(data, rng, t, x, y, z) -> (u, v, w)`` of :class:`~kitetow.wind.gridded.GriddedWind`;
+``data = (blob,)`` is laid out by :mod:`kitetow.wind.gridded.layout`. :class:`SamplingOptions`
+is the one record of how a source samples its frames (time rule, amplification, time offset,
+ground height, rule below the first level); :data:`KERNELS` maps the time rule to its sampler.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple, TypedDict
+
+import numpy as np
+
+from kitetow._jit import njit, njit_inline
+from kitetow.wind.gridded.errors import GriddedWindError
+from kitetow.wind.gridded.layout import (
+    G_AMP,
+    G_B_MAX,
+    G_CBT,
+    G_CBX,
+    G_CBY,
+    G_CT,
+    G_CX,
+    G_CY,
+    G_CZ,
+    G_INV_DT,
+    G_INV_DX,
+    G_INV_DY,
+    G_INV_DZ,
+    G_INV_NT,
+    G_INV_NX,
+    G_INV_NY,
+    G_KZ_MAX,
+    G_LUT_C,
+    G_LUT_INV,
+    G_NL,
+    G_NT,
+    G_NX,
+    G_NY,
+    G_O_FRAMES,
+    G_O_LUT,
+    G_ST_T,
+    G_ST_Y,
+    G_ST_Z,
+    G_Z_TOP,
+    G_Z_UNIFORM,
+    REC,
+)
+
+if TYPE_CHECKING:
+    from kitetow.config import GriddedWindConfig
+
+TimeInterpolation = Literal["hold", "linear"]
+BelowFirstLevel = Literal["wall", "clamp"]
+
+_S_LIMIT = 1.0e15  # |s| beyond this is clamped before the conversion to an integer
+
+
+# ============================================================================ compiled kernels
+# The samplers are inlined into the physics step (kitetow._jit.njit_inline). What a sample costs
+# there is mostly the latency from the kite position to the velocity, which the next step waits
+# for: the helpers keep that chain short (no division, no floor, no search; the cell inside the
+# box without a modulo; x and y blended before z, so that the height fraction, which needs a
+# table read on a non-uniform axis, enters last). Indices are unsigned (no negative-index code).
+
+
+@njit_inline
+def _hl(a: np.ndarray, g: int) -> float:
+    """Parameter ``g`` of the blob ``a`` as hi + lo (float64)."""
+    return np.float64(a[2 * g]) + np.float64(a[2 * g + 1])
+
+
+@njit_inline
+def _periodic(
+    q: float, inv_d: float, c: float, cb: float, n: int, nf: float, inv_n: float
+) -> tuple[int, float]:
+    """Periodic cell index in [0, n) and fraction in the cell of coordinate ``q``.
+
+    ``s = q inv_d + c`` counts cells from the first grid point; inside the box the cell is
+    trunc(s). Elsewhere ``s_b = q inv_d + cb`` is positive for every coordinate in range, so
+    truncation is the floor; ``trunc(s_b / n)`` computed in floating point may be off by one
+    next to a multiple of n, which the two corrections fix. A non-finite or absurd coordinate
+    still gives a valid index (its fraction stays NaN / meaningless).
+    """
+    s = q * inv_d + c
+    if s >= 0.0 and s < nf:
+        i = int(s)
+        return i, s - float(i)
+    sb = q * inv_d + cb
+    sc = sb if sb > -_S_LIMIT else -_S_LIMIT
+    sc = sc if sc < _S_LIMIT else _S_LIMIT
+    i = int(sc)
+    i0 = i - int(sc * inv_n) * n
+    if i0 >= n:
+        i0 -= n
+    if i0 < 0:
+        i0 += n
+    i0 = 0 if i0 < 0 else i0  # only for an absurd coordinate
+    i0 = n - 1 if i0 >= n else i0
+    return i0, sb - float(i)
+
+
+@njit_inline
+def _level(a: np.ndarray, z: float) -> tuple[int, float]:
+    """Cell index (lower level, in [0, nz - 2]) and fraction in the cell of height ``z``.
+
+    Below the lowest level the fraction is 0, above the highest 1 (the values of those levels).
+    Uniform levels: computed. Otherwise one read of the table record of z's bin (the bins are
+    narrower than the thinnest cell, so a record holds at most one level: a compare selects the
+    cell below or above it). A NaN height gives a valid index and a NaN fraction.
+    """
+    if a[2 * G_Z_UNIFORM] != 0.0:
+        u = z * _hl(a, G_INV_DZ) + _hl(a, G_CZ)
+        top = np.float64(a[2 * G_Z_TOP])
+        f = top if u > top else u  # NaN stays NaN
+        f = 0.0 if f < 0.0 else f
+        b = f if f > 0.0 else 0.0  # NaN -> 0
+        k = int(b)
+        kmax = int(a[2 * G_KZ_MAX])
+        k = kmax if k > kmax else k
+        return k, f - float(k)
+    last = np.float64(a[2 * G_NL]) - 1.0
+    zb = z * _hl(a, G_LUT_INV) + _hl(a, G_LUT_C)
+    zb = zb if zb > 0.0 else 0.0  # NaN -> bin 0, the "below" record (the fraction stays NaN)
+    zb = zb if zb < last else last
+    r = np.uint64(int(a[2 * G_O_LUT])) + np.uint64(REC) * np.uint64(int(zb))
+    # both candidates are computed and the result selected (a load from a selected address
+    # would put a second memory read on the chain)
+    f0 = z * np.float64(a[r + np.uint64(1)]) + np.float64(a[r + np.uint64(2)])
+    f1 = z * np.float64(a[r + np.uint64(4)]) + np.float64(a[r + np.uint64(5)])
+    k = int(a[r + np.uint64(3)])
+    dk = int(a[r + np.uint64(6)])
+    if z >= np.float64(a[r]):
+        return k + dk, f1
+    return k, f0
+
+
+@njit_inline
+def _cell(
+    a: np.ndarray, x: float, y: float, z: float
+) -> tuple[int, float, float, float, float, float]:
+    """Offset of the first corner of the cell of (x, y, z) in frame 0, and the weights.
+
+    Returns ``(offset, gx, fx, gy, fy, fz)``: x weights (1 - f, f) times the amplification, y
+    weights, z fraction.
+    """
+    kz, fz = _level(a, z)
+    j0, fy = _periodic(
+        y, _hl(a, G_INV_DY), _hl(a, G_CY), _hl(a, G_CBY),
+        int(a[2 * G_NY]), np.float64(a[2 * G_NY]), np.float64(a[2 * G_INV_NY]),
+    )  # fmt: skip
+    i0, fx = _periodic(
+        x, _hl(a, G_INV_DX), _hl(a, G_CX), _hl(a, G_CBX),
+        int(a[2 * G_NX]), np.float64(a[2 * G_NX]), np.float64(a[2 * G_INV_NX]),
+    )  # fmt: skip
+    sz = int(a[2 * G_ST_Z])
+    sy = int(a[2 * G_ST_Y])
+    off = int(a[2 * G_O_FRAMES]) + kz * sz + j0 * sy + i0 * 3
+    amp = _hl(a, G_AMP)
+    return off, amp * (1.0 - fx), amp * fx, 1.0 - fy, fy, fz
+
+
+@njit_inline
+def _frame(a: np.ndarray, t: float) -> tuple[int, int, float]:
+    """Frame k of flow time ``t``, the next frame k + 1 (mod n_frames) and the fraction [-]."""
+    nt = int(a[2 * G_NT])
+    k, ft = _periodic(
+        t, _hl(a, G_INV_DT), _hl(a, G_CT), _hl(a, G_CBT),
+        nt, np.float64(a[2 * G_NT]), np.float64(a[2 * G_INV_NT]),
+    )  # fmt: skip
+    k1 = k + 1
+    k1 = 0 if k1 >= nt else k1
+    return k, k1, ft
+
+
+@njit_inline
+def _start(a: np.ndarray, off: int, k: int) -> np.uint64:
+    """Blob index of the first corner in frame ``k``, clamped into the blob (memory safety:
+    only a non-finite or absurd position gets clamped)."""
+    st_t = int(_hl(a, G_ST_T))
+    pmax = np.uint64(int(_hl(a, G_B_MAX)))
+    p = np.uint64(off + k * st_t)
+    return pmax if p > pmax else p
+
+
+@njit_inline
+def _bilinear(
+    a: np.ndarray, p: np.uint64, sy: np.uint64, gx: float, fx: float, gy: float, fy: float
+) -> tuple[float, float, float]:
+    """The three components blended over the 4 corners of one level, first corner at ``p``."""
+    o = np.uint64(3)
+    q = p + sy
+    p1 = p + np.uint64(1)
+    p2 = p + np.uint64(2)
+    q1 = q + np.uint64(1)
+    q2 = q + np.uint64(2)
+    u = gy * (gx * a[p] + fx * a[p + o]) + fy * (gx * a[q] + fx * a[q + o])
+    v = gy * (gx * a[p1] + fx * a[p1 + o]) + fy * (gx * a[q1] + fx * a[q1 + o])
+    w = gy * (gx * a[p2] + fx * a[p2 + o]) + fy * (gx * a[q2] + fx * a[q2 + o])
+    return u, v, w
+
+
+@njit_inline
+def gridded_hold_kernel(
+    data: Any, rng: np.ndarray, t: float, x: float, y: float, z: float
+) -> tuple[float, float, float]:
+    """Trilinear in space, zero-order hold in time (the paper's rule).
+
+    ``data = (blob,)``, one float32 array holding parameters, z table and padded frames
+    (layout: the comment above :data:`G_INV_DX`). Inlined into the physics step by LLVM
+    (``njit_inline``), like every sampler.
+    """
+    a = data[0]
+    off, gx, fx, gy, fy, fz = _cell(a, x, y, z)
+    k, _, _ = _frame(a, t)
+    p = _start(a, off, k)
+    sy = np.uint64(int(a[2 * G_ST_Y]))
+    sz = np.uint64(int(a[2 * G_ST_Z]))
+    u0, v0, w0 = _bilinear(a, p, sy, gx, fx, gy, fy)
+    u1, v1, w1 = _bilinear(a, p + sz, sy, gx, fx, gy, fy)
+    gz = 1.0 - fz
+    return gz * u0 + fz * u1, gz * v0 + fz * v1, gz * w0 + fz * w1
+
+
+@njit_inline
+def gridded_linear_kernel(
+    data: Any, rng: np.ndarray, t: float, x: float, y: float, z: float
+) -> tuple[float, float, float]:
+    """Trilinear in space, linear in time between frames k and k + 1 (mod n_frames).
+
+    ``data`` as for :func:`gridded_hold_kernel`; 16 corners instead of 8.
+    """
+    a = data[0]
+    off, gx, fx, gy, fy, fz = _cell(a, x, y, z)
+    k, k1, ft = _frame(a, t)
+    p = _start(a, off, k)
+    q = _start(a, off, k1)
+    sy = np.uint64(int(a[2 * G_ST_Y]))
+    sz = np.uint64(int(a[2 * G_ST_Z]))
+    gt = 1.0 - ft
+    u0, v0, w0 = _bilinear(a, p, sy, gx, fx, gy, fy)
+    u1, v1, w1 = _bilinear(a, q, sy, gx, fx, gy, fy)
+    u2, v2, w2 = _bilinear(a, p + sz, sy, gx, fx, gy, fy)
+    u3, v3, w3 = _bilinear(a, q + sz, sy, gx, fx, gy, fy)
+    lu, lv, lw = gt * u0 + ft * u1, gt * v0 + ft * v1, gt * w0 + ft * w1  # lower level
+    hu, hv, hw = gt * u2 + ft * u3, gt * v2 + ft * v3, gt * w2 + ft * w3  # upper level
+    gz = 1.0 - fz
+    return gz * lu + fz * hu, gz * lv + fz * hv, gz * lw + fz * hw
+
+
+@njit
+def sample_points(
+    kernel: Any,
+    data: Any,
+    rng: np.ndarray,
+    t: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Evaluate ``kernel`` at the points ``(t[i], x[i], y[i], z[i])`` into ``out[i, :]`` [m/s]."""
+    for i in range(t.shape[0]):
+        u, v, w = kernel(data, rng, t[i], x[i], y[i], z[i])
+        out[i, 0] = u
+        out[i, 1] = v
+        out[i, 2] = w
+
+
+KERNELS: dict[str, Callable[..., tuple[float, float, float]]] = {
+    "hold": gridded_hold_kernel,
+    "linear": gridded_linear_kernel,
+}
+
+
+# ============================================================================ the options
+class SamplingOptions(NamedTuple):
+    """How a gridded source samples its frames (the rules: ``docs/wind.md``).
+
+    The keyword arguments of :class:`~kitetow.wind.gridded.GriddedWind`,
+    :meth:`~kitetow.wind.gridded.GriddedWind.from_dataset` and
+    :func:`~kitetow.wind.gridded.load_gridded` are these fields (:class:`SamplingKeywords`).
+    """
+
+    #: ``"hold"`` (zero-order hold, the paper) or ``"linear"`` between frames.
+    time_interpolation: TimeInterpolation = "hold"
+    #: Factor on every component [-].
+    amplification: float = 1.0
+    #: If true, a source's ``time_offset_range`` is the length of the series [s].
+    random_time_offset: bool = False
+    #: Height of the ground in the file's z coordinate [m].
+    z_offset: float = 0.0
+    #: ``"wall"``: a zero level at the ground below the lowest level (no slip); ``"clamp"``:
+    #: constant below the lowest level.
+    below_first_level: BelowFirstLevel = "wall"
+
+    def checked_time_interpolation(self, where: str) -> SamplingOptions:
+        """``self``, or :class:`GriddedWindError` naming ``where`` for an unknown time rule."""
+        if self.time_interpolation not in KERNELS:
+            raise GriddedWindError(
+                f"{where}: time_interpolation = {self.time_interpolation!r}; valid: {', '.join(KERNELS)}"
+            )
+        return self
+
+    def normalised(self) -> SamplingOptions:
+        """The numbers as ``float`` and the flag as ``bool`` (after the checks)."""
+        return self._replace(
+            amplification=float(self.amplification),
+            random_time_offset=bool(self.random_time_offset),
+            z_offset=float(self.z_offset),
+        )
+
+    @classmethod
+    def from_config(cls, cfg: GriddedWindConfig) -> SamplingOptions:
+        """The options of a ``kind = "gridded"`` configuration section."""
+        return cls(
+            time_interpolation=cfg.time_interpolation,
+            amplification=cfg.amplification,
+            random_time_offset=cfg.random_time_offset,
+            z_offset=cfg.z_offset,
+            below_first_level=cfg.below_first_level,
+        )
+
+
+class SamplingKeywords(TypedDict, total=False):
+    """:class:`SamplingOptions` as keyword arguments (``**options``); every field optional."""
+
+    time_interpolation: TimeInterpolation
+    amplification: float
+    random_time_offset: bool
+    z_offset: float
+    below_first_level: BelowFirstLevel
+
+
+assert tuple(SamplingKeywords.__annotations__) == SamplingOptions._fields
