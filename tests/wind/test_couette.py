@@ -19,6 +19,9 @@ import pytest
 from kitetow.config.base import ConfigError
 from kitetow.wind import couette as cw
 from kitetow.wind.cache import param_digest
+from kitetow.wind.couette.resample import Resampler
+from kitetow.wind.couette.run import work_dir
+from kitetow.wind.couette.solver import Simulation
 from kitetow.wind.gridded import level_range, resident_bytes_estimate
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -165,7 +168,7 @@ def test_resume_after_interruption(
     ref = cw.generate_couette(params, tmp_path / "ref.nc", progress=False)
 
     out = tmp_path / "run.nc"
-    real_call = cw._Resampler.__call__
+    real_call = Resampler.__call__
     calls = {"n": 0}
 
     def interrupt_after_four(self: Any, g: np.ndarray, tau: float) -> np.ndarray:
@@ -174,19 +177,19 @@ def test_resume_after_interruption(
             raise KeyboardInterrupt
         return real_call(self, g, tau)
 
-    monkeypatch.setattr(cw._Resampler, "__call__", interrupt_after_four)
+    monkeypatch.setattr(Resampler, "__call__", interrupt_after_four)
     with pytest.raises(KeyboardInterrupt):
         cw.generate_couette(params, out, progress=False, checkpoint_every=0.0)
     assert not out.exists()
-    work = cw._work_dir(out, param_digest(params.to_dict()))
+    work = work_dir(out, param_digest(params.to_dict()))
     assert (work / "checkpoint.npz").exists()
 
-    monkeypatch.setattr(cw._Resampler, "__call__", real_call)
+    monkeypatch.setattr(Resampler, "__call__", real_call)
 
     def no_fresh_start(self: Any, rng: Any) -> None:
         raise AssertionError("resume restarted from the initial condition")
 
-    monkeypatch.setattr(cw._Simulation, "initialise", no_fresh_start)
+    monkeypatch.setattr(Simulation, "initialise", no_fresh_start)
     assert cw.generate_couette(params, out, progress=False) == out
     assert not work.exists()
     xr = pytest.importorskip("xarray")
@@ -204,7 +207,7 @@ def test_resume_after_interruption(
 @pytest.mark.cfd
 def test_no_resume_starts_again(dedalus: Any, tmp_path: Path) -> None:
     out = tmp_path / "f.nc"
-    work = cw._work_dir(out, param_digest(TINY.to_dict()))
+    work = work_dir(out, param_digest(TINY.to_dict()))
     work.mkdir()
     (work / "checkpoint.npz").write_bytes(b"garbage")  # would fail to load
     assert cw.generate_couette(TINY, out, progress=False, resume=False) == out
