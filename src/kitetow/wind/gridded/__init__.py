@@ -9,8 +9,8 @@ Modules (each with one job; this package re-exports their public names)
 * :mod:`~kitetow.wind.gridded.source`: :class:`GriddedWind` and :func:`load_gridded`;
 * :mod:`~kitetow.wind.gridded.io`: the netCDF format: open, validate, read, write, describe.
 
-File format (netCDF, written by :func:`save_gridded` and by the Couette generator)
-------------------------------------------------------------------------------------
+File format (netCDF, written by :func:`save_gridded`, which every generator uses)
+----------------------------------------------------------------------------------
 * dims ``(time, z, y, x)``; float32 variables ``u``, ``v``, ``w`` [m/s], attribute
   ``units = "m s-1"`` (x streamwise, y spanwise, z up);
 * coordinates ``time`` [s], uniform, starting at 0; ``z`` [m], height above the ground, strictly
