@@ -27,7 +27,8 @@ from kitetow.wind.gridded import level_range, resident_bytes_estimate
 DATA = Path(__file__).resolve().parents[1] / "data"
 FIXTURE = DATA / "couette_tiny.nc"
 
-# 8x8x16 modes, 2 s fixed spin-up, 5 frames; a couple of seconds on one core.
+# 8x8x16 modes, 2 s fixed spin-up, 5 frames; a couple of seconds on one core. Re = 400 does not
+# sustain turbulence: the end-of-spin-up turbulence check is off for this format test.
 TINY = cw.CouetteParams(
     Re=400.0,
     nx=8,
@@ -38,6 +39,7 @@ TINY = cw.CouetteParams(
     spinup_mode="fixed",
     min_spinup=2.0,
     dt_max=0.1,
+    require_turbulence=False,
 )
 
 
@@ -235,10 +237,15 @@ def test_relaminarisation_is_reported(dedalus: Any, tmp_path: Path) -> None:
             "min_spinup": 15.0,
             "steady_window": 5.0,
             "init_amplitude": 0.05,
+            "require_turbulence": True,
         }
     )
     with pytest.raises(cw.CouetteSpinupError, match="relaminarised"):
         cw.generate_couette(lam, tmp_path / "lam.nc", progress=False)
+    # a fixed spin-up checks it too, when it ends
+    fixed = cw.CouetteParams.model_validate({**lam.to_dict(), "spinup_mode": "fixed"})
+    with pytest.raises(cw.CouetteSpinupError, match="relaminarised"):
+        cw.generate_couette(fixed, tmp_path / "lam_fixed.nc", progress=False)
 
 
 @pytest.mark.cfd

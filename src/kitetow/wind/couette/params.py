@@ -57,7 +57,8 @@ class CouetteParams(StrictModel):
         0.05, gt=0, description="relative change of windowed means accepted as steady [-]"
     )
     require_turbulence: bool = Field(
-        True, description="fail if the flow relaminarises during the spin-up"
+        True,
+        description="fail if the flow is laminar when the spin-up ends (both spin-up modes)",
     )
     dt_max: float = Field(0.0833, gt=0, description="largest time step [s] (0.025 time units)")
     cfl_safety: float = Field(
@@ -137,10 +138,16 @@ PRESETS: dict[str, CouetteParams] = {
         steady_window=60.0,
         dt_max=0.125,
     ),
-    # Re_tau about 116, marginally resolved DNS; 600 s of flow (3000 frames) in about 30 min.
+    # Re_tau about 116, marginally resolved DNS; 600 s of flow (3000 frames).
     # Output 32 x 36 x 25 (9.8 m x 4.4 m x 2.5 m, band-limited): the 0-50 m levels of the
     # 3000 frames hold 0.92 GB in the sampler (target <= 1 GB; docs/wind-couette.md).
-    "default": CouetteParams(out_nx=32, out_ny=36, out_nz=25),
+    # A fixed 200 s spin-up (60 time units): Re_tau settles near 118 from about 200 s, while the
+    # steadiness test on 80 s windows had not passed after 300 s (its 5 % tolerance is within
+    # the turbulent fluctuation of this box). The CFL safety 0.5 lets the step reach the cap
+    # of 0.083 s (0.4 held it at 0.06-0.07 s).
+    "default": CouetteParams(
+        out_nx=32, out_ny=36, out_nz=25, spinup_mode="fixed", min_spinup=200.0, cfl_safety=0.5
+    ),
 }
 
 

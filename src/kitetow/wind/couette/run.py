@@ -237,8 +237,6 @@ class Generation:
         t_s = t * tu
         re_tau = math.sqrt(max(p.Re * tau_w, 0.0))
         self.prog.spinup(t_s, f"Re_tau {re_tau:5.1f} dt {dt * tu:.3f} s")
-        if p.spinup_mode == "fixed":
-            return t_s >= p.min_spinup
         if t_s < p.min_spinup:
             return False
         w = p.steady_window / tu
@@ -249,7 +247,7 @@ class Generation:
                 f"the flow relaminarised by t = {t_s:.0f} s ({msg}); {describe(p)}. "
                 "Raise Re, the box size or init_amplitude."
             )
-        if steady:
+        if p.spinup_mode == "fixed" or steady:  # a fixed spin-up still checks turbulence
             return True
         if t_s >= p.max_spinup:
             raise CouetteSpinupError(
