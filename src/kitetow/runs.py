@@ -395,18 +395,22 @@ def load_run_config(run_dir: str | Path) -> Config:
 
 
 # ----------------------------------------------------------------------------- signals, faults
-class _StopFlag:
-    """Set by SIGINT/SIGTERM; the training loop checks it between chunks."""
+class StopFlag:
+    """Set by SIGINT/SIGTERM (``signum``, ``stop``); a training loop checks it between chunks."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.stop = False
 
     def __call__(self, signum: int, frame: FrameType | None) -> None:
         self.signum = signum
+        self.stop = True
 
 
 @contextmanager
-def _catch_signals(flag: _StopFlag) -> Iterator[None]:
+def catch_signals(flag: StopFlag) -> Iterator[None]:
+    """SIGINT and SIGTERM set ``flag`` inside the block (main thread only), then the old
+    handlers come back."""
     if threading_is_main():
         old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
     else:  # pragma: no cover - signals can only be handled in the main thread
@@ -432,11 +436,16 @@ def _fault(kind: str, index: int) -> None:
 
 
 # ----------------------------------------------------------------------------- training
-class _Progress:
-    """Rich progress bar (or nothing) for a training run."""
+class TrainingProgress:
+    """Rich progress bar (or nothing) of a training run: decisions done of ``total``, episodes,
+    rate [decisions/s] and the moving-average distance [m] over ``window`` episodes; ``label``
+    names the bar."""
 
-    def __init__(self, enabled: bool, total: int, completed: int, window: int) -> None:
+    def __init__(
+        self, enabled: bool, total: int, completed: int, window: int, label: str = "train"
+    ) -> None:
         self.enabled = enabled
+        self.label = label
         self.window = window
         self._bar: Any = None
         self._task: Any = None
@@ -452,7 +461,7 @@ class _Progress:
             )
 
             self._bar = Progress(
-                TextColumn("[bold]train[/bold]"),
+                TextColumn(f"[bold]{label}[/bold]"),
                 BarColumn(),
                 TextColumn("{task.percentage:>5.1f}%"),
                 TextColumn("ep {task.fields[episodes]}"),
@@ -464,11 +473,11 @@ class _Progress:
                 refresh_per_second=2,
             )
 
-    def __enter__(self) -> _Progress:
+    def __enter__(self) -> TrainingProgress:
         if self._bar is not None:
             self._bar.__enter__()
             self._task = self._bar.add_task(
-                "train", total=self.total, completed=self.completed, episodes=0, rate="-", ma="-",
+                self.label, total=self.total, completed=self.completed, episodes=0, rate="-", ma="-",
                 window=self.window,
             )  # fmt: skip
         return self
@@ -584,7 +593,7 @@ def train_run(
         dist = load_metrics(run_dir)["distance"]
         recent.extend(dist[-tc.moving_average_episodes :].tolist())
 
-    flag = _StopFlag()
+    flag = StopFlag()
     buffer: list[dict[str, NDArray[Any]]] = []
     buffered = 0
     t_start = time.perf_counter()
@@ -618,8 +627,8 @@ def train_run(
 
     write_status("running")
     with (
-        _catch_signals(flag),
-        _Progress(
+        catch_signals(flag),
+        TrainingProgress(
             progress, int(state.budget[0]), state.decisions, tc.moving_average_episodes
         ) as bar,
     ):

@@ -37,12 +37,10 @@ import shlex
 import signal
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -65,11 +63,13 @@ from kitetow.runs import (
     STATUS_FILE,
     RunError,
     RunResult,
+    StopFlag,
+    TrainingProgress,
+    catch_signals,
     check_run_dir,
     create_run,
     load_metrics,
     load_run_config,
-    threading_is_main,
 )
 
 RUN_FORMAT = "kitetow-deeprl-run-1"
@@ -165,31 +165,6 @@ def create_deep_run(config: Config, out: Path, command: list[str] | None = None)
     return out
 
 
-# ----------------------------------------------------------------------------- signals
-class _StopFlag:
-    """Set by SIGINT/SIGTERM; the callback checks it at every decision."""
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-        self.stop = False
-
-    def __call__(self, signum: int, frame: FrameType | None) -> None:
-        self.signum = signum
-        self.stop = True
-
-
-@contextmanager
-def _catch_signals(flag: _StopFlag) -> Iterator[None]:
-    old = {}
-    if threading_is_main():
-        old = {s: signal.signal(s, flag) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
 # ----------------------------------------------------------------------------- metrics
 class _EpisodeLog:
     """Per-episode metrics of the environments, in the columns of a SARSA run.
@@ -264,57 +239,6 @@ class _EpisodeLog:
         }
         self.rows = []
         return out
-
-
-# ----------------------------------------------------------------------------- progress
-class _Progress:
-    """Rich progress bar (or nothing) of a deep-RL run."""
-
-    def __init__(self, enabled: bool, total: int, completed: int, window: int) -> None:
-        self._bar: Any = None
-        self._task: Any = None
-        self.total, self.completed, self.window = total, completed, window
-        if enabled:
-            from rich.progress import (
-                BarColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self._bar = Progress(
-                TextColumn("[bold]deeprl[/bold]"),
-                BarColumn(),
-                TextColumn("{task.percentage:>5.1f}%"),
-                TextColumn("ep {task.fields[episodes]}"),
-                TextColumn("{task.fields[rate]} dec/s"),
-                TextColumn("MA{task.fields[window]} dist {task.fields[ma]} m"),
-                TimeElapsedColumn(),
-                TextColumn("ETA"),
-                TimeRemainingColumn(),
-                refresh_per_second=2,
-            )
-
-    def __enter__(self) -> _Progress:
-        if self._bar is not None:
-            self._bar.__enter__()
-            self._task = self._bar.add_task(
-                "deeprl", total=self.total, completed=self.completed, episodes=0, rate="-",
-                ma="-", window=self.window,
-            )  # fmt: skip
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._bar is not None:
-            self._bar.__exit__(*exc)
-
-    def update(self, decisions: int, episodes: int, rate: float, ma: float | None) -> None:
-        if self._bar is not None:
-            self._bar.update(
-                self._task, completed=decisions, episodes=episodes, rate=f"{rate:.3g}",
-                ma="-" if ma is None else f"{ma:.0f}",
-            )  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- checkpoints
@@ -457,7 +381,7 @@ def train_deep_run(
     if n_parts:
         recent.extend(load_metrics(run_dir)["distance"][-window:].tolist())
     elog = _EpisodeLog(dc.n_envs, episodes0)
-    flag = _StopFlag()
+    flag = StopFlag()
     t_start = time.perf_counter()
     every = dc.checkpoint_every_decisions
     stop_at = None if max_decisions is None else decisions0 + int(max_decisions)
@@ -498,7 +422,7 @@ def train_deep_run(
     class RunCallback(BaseCallback):
         """Logs episodes, checkpoints, updates the progress bar, stops on a signal."""
 
-        def __init__(self, bar: _Progress) -> None:
+        def __init__(self, bar: TrainingProgress) -> None:
             super().__init__(verbose=0)
             self.bar = bar
             self.next_ckpt = (decisions0 // every + 1) * every
@@ -525,7 +449,10 @@ def train_deep_run(
 
     remaining = dc.total_decisions - decisions0
     write_status("running", decisions0)
-    with _catch_signals(flag), _Progress(progress, dc.total_decisions, decisions0, window) as bar:
+    with (
+        catch_signals(flag),
+        TrainingProgress(progress, dc.total_decisions, decisions0, window, label="deeprl") as bar,
+    ):
         if remaining > 0 and (stop_at is None or stop_at > decisions0):
             model.learn(
                 total_timesteps=remaining,
