@@ -665,20 +665,13 @@ def train_run(
     _write_final(run_dir, state)
     metrics = load_metrics(run_dir)
     window = tc.moving_average_episodes
-    tail = slice(-window, None)
     summary = {
         "episodes": state.episodes,
         "decisions": state.decisions,
         "wall_time_s": wall,
         "decisions_per_s": state.decisions / wall if wall > 0 else None,
         "last_chunk_decisions_per_s": rate,
-        "moving_average_window": window,
-        "final_mean_distance_m": _mean(metrics["distance"][tail]),
-        "final_mean_return_m": _mean(metrics["return"][tail]),
-        "final_crash_fraction": _mean(metrics["crashed"][tail]),
-        "final_mean_length": _mean(metrics["length"][tail]),
-        "total_crashes": int(metrics["crashed"].sum()),
-        "total_nonfinite": int(metrics["nonfinite"].sum()),
+        **final_metrics(metrics, window),
     }
     _write_json(run_dir / "summary.json", summary)
     write_status("complete")
@@ -687,6 +680,21 @@ def train_run(
 
 def _mean(x: NDArray[Any]) -> float | None:
     return float(np.mean(x)) if x.size else None
+
+
+def final_metrics(metrics: dict[str, NDArray[Any]], window: int) -> dict[str, Any]:
+    """The ``summary.json`` figures of the last ``window`` episodes of a run's metrics (means;
+    None without episodes) and the crash and non-finite totals."""
+    tail = slice(-window, None)
+    return {
+        "moving_average_window": window,
+        "final_mean_distance_m": _mean(metrics["distance"][tail]),
+        "final_mean_return_m": _mean(metrics["return"][tail]),
+        "final_crash_fraction": _mean(metrics["crashed"][tail]),
+        "final_mean_length": _mean(metrics["length"][tail]),
+        "total_crashes": int(metrics["crashed"].sum()),
+        "total_nonfinite": int(metrics["nonfinite"].sum()),
+    }
 
 
 def greedy_evaluation(

@@ -68,6 +68,7 @@ from kitetow.runs import (
     catch_signals,
     check_run_dir,
     create_run,
+    final_metrics,
     load_metrics,
     load_run_config,
 )
@@ -475,25 +476,14 @@ def train_deep_run(
         return RunResult(run_dir, "interrupted", episodes, decisions, wall())
     _atomic(run_dir / MODEL_FILE, lambda tmp: model.save(tmp))
     metrics = load_metrics(run_dir)
-    tail = slice(-window, None)
     total_wall = wall()
-
-    def mean(x: NDArray[Any]) -> float | None:
-        return float(np.mean(x)) if x.size else None
-
     summary = {
         "algo": dc.algo,
         "episodes": episodes,
         "decisions": decisions,
         "wall_time_s": total_wall,
         "decisions_per_s": decisions / total_wall if total_wall > 0 else None,
-        "moving_average_window": window,
-        "final_mean_distance_m": mean(metrics["distance"][tail]),
-        "final_mean_return_m": mean(metrics["return"][tail]),
-        "final_crash_fraction": mean(metrics["crashed"][tail]),
-        "final_mean_length": mean(metrics["length"][tail]),
-        "total_crashes": int(metrics["crashed"].sum()),
-        "total_nonfinite": int(metrics["nonfinite"].sum()),
+        **final_metrics(metrics, window),
     }
     _write_json(run_dir / "summary.json", summary)
     write_status("complete", decisions)
