@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from kitetow._io import open_npz
 from kitetow.config import Config, dump_config, load_config, parse_config
 from kitetow.rl.episode import empty_metrics
 from kitetow.rl.trainer import Trainer, TrainerState, atomic_savez, concat_metrics, fsync_dir
@@ -356,7 +357,7 @@ def load_metrics(run_dir: str | Path) -> dict[str, NDArray[Any]]:
     """
     parts = []
     for _, p in _parts(Path(run_dir)):
-        with _reading(p, "a metrics part"), np.load(p, allow_pickle=False) as z:
+        with _reading(p, "a metrics part"), open_npz(p) as z:
             parts.append({k: z[k] for k in z.files})
     return concat_metrics(parts) if parts else empty_metrics()
 
@@ -366,7 +367,7 @@ def load_q_table(run_dir: str | Path) -> tuple[NDArray[np.float64], NDArray[np.i
     run_dir = Path(run_dir)
     if (run_dir / "q_table.npz").exists():
         path = run_dir / "q_table.npz"
-        with _reading(path, "a Q table (arrays q, visits)"), np.load(path, allow_pickle=False) as z:
+        with _reading(path, "a Q table (arrays q, visits)"), open_npz(path) as z:
             return z["q"].copy(), z["visits"].copy()
     if (run_dir / CHECKPOINT_FILE).exists():
         with _reading(run_dir / CHECKPOINT_FILE, "a trainer checkpoint"):
@@ -508,7 +509,7 @@ def _load_checkpoint(run_dir: Path) -> tuple[TrainerState, int, float]:
     path = run_dir / CHECKPOINT_FILE
     with _reading(path, "a trainer checkpoint"):
         state = TrainerState.load(path)
-        with np.load(path, allow_pickle=False) as z:
+        with open_npz(path) as z:
             n_parts = int(z["run_n_parts"]) if "run_n_parts" in z.files else 0
             wall = float(z["run_wall_time"]) if "run_wall_time" in z.files else 0.0
     return state, n_parts, wall

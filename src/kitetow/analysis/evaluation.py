@@ -43,6 +43,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from kitetow._io import open_npz
 from kitetow.config import Config
 from kitetow.constants import DEG
 from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep, load_deep_policy
@@ -247,7 +248,7 @@ def learned_q(run_dir: str | Path) -> NDArray[np.float64]:
     final table (or the last checkpoint's)."""
     sel = Path(run_dir) / SELECTED_Q
     if sel.exists():
-        with np.load(sel, allow_pickle=False) as z:
+        with open_npz(sel) as z:
             return np.asarray(z["q"], dtype=np.float64)
     q, _ = load_q_table(run_dir)
     return q
@@ -284,7 +285,7 @@ def select_snapshot(
     q_final, _ = load_q_table(run_dir)
     candidates: list[tuple[str, NDArray[np.float64]]] = []
     for p in snapshot_paths(run_dir):
-        with np.load(p, allow_pickle=False) as z:
+        with open_npz(p) as z:
             candidates.append((p.stem, np.asarray(z["q"], dtype=np.float64)))
     candidates.append(("final", q_final))
 

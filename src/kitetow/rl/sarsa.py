@@ -56,6 +56,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from kitetow._io import open_npz
 from kitetow._jit import njit_callee
 from kitetow._rng import seed_states, uniform
 from kitetow.config.rl import ALGORITHM_NAMES
@@ -126,7 +127,7 @@ def load_q(
         if path.suffix == ".npy":
             q = np.load(path, allow_pickle=False)
         elif path.suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
+            with open_npz(path) as z:
                 q = z["q"]
         else:
             q = np.loadtxt(path, delimiter="," if path.suffix == ".csv" else None, ndmin=2)

@@ -49,6 +49,7 @@ import numpy as np
 from numba import prange
 from numpy.typing import NDArray
 
+from kitetow._io import open_npz
 from kitetow._jit import njit, njit_callee, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
@@ -249,7 +250,7 @@ class TrainerState:
     def load(cls, path: str | Path) -> TrainerState:
         """Read a state written by :meth:`save`; ``ValueError`` naming the file if incomplete."""
         path = Path(path)
-        with np.load(path, allow_pickle=False) as z:
+        with open_npz(path) as z:
             names = [f.name for f in fields(cls)]
             missing = [n for n in names if n not in z.files]
             if missing:

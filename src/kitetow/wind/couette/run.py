@@ -23,6 +23,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from kitetow._io import open_npz
 from kitetow.wind.cache import cached_path, param_digest
 from kitetow.wind.couette.errors import CouetteBlowupError, CouetteSpinupError
 from kitetow.wind.couette.output import existing_ok, write_output
@@ -87,7 +88,7 @@ def _save_checkpoint(path: Path, state: dict[str, Any]) -> None:
 def _load_checkpoint(path: Path) -> dict[str, Any] | None:
     if not path.exists():
         return None
-    with np.load(path, allow_pickle=False) as z:
+    with open_npz(path) as z:
         return {k: z[k] for k in z.files}
 
 
