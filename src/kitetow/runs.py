@@ -52,10 +52,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow._io import open_npz
+from kitetow._io import fsync_dir, open_npz, write_json
 from kitetow.config import Config, dump_config, load_config, parse_config
 from kitetow.rl.episode import empty_metrics
-from kitetow.rl.trainer import Trainer, TrainerState, atomic_savez, concat_metrics, fsync_dir
+from kitetow.rl.trainer import Trainer, TrainerState, atomic_savez, concat_metrics
 
 CONFIG_FILE = "config.toml"
 META_FILE = "meta.json"
@@ -130,16 +130,6 @@ def git_revision(path: Path | None = None) -> dict[str, Any]:
 
 def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-
-
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(data, f, indent=2, sort_keys=True)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -315,7 +305,7 @@ def create_run(config: Config, out: Path, command: list[str] | None = None) -> P
         "command": command if command is not None else sys.argv,
         "format": "kitetow-run-1",
     }
-    _write_json(out / META_FILE, meta)
+    write_json(out / META_FILE, meta)
     fsync_dir(out)
     return out
 
@@ -614,7 +604,7 @@ def train_run(
 
     def write_status(status: str) -> None:
         wall = wall_before + time.perf_counter() - t_start
-        _write_json(
+        write_json(
             run_dir / STATUS_FILE,
             {
                 "status": status,
@@ -674,7 +664,7 @@ def train_run(
         "last_chunk_decisions_per_s": rate,
         **final_metrics(metrics, window),
     }
-    _write_json(run_dir / "summary.json", summary)
+    write_json(run_dir / "summary.json", summary)
     write_status("complete")
     return RunResult(run_dir, "complete", state.episodes, state.decisions, wall)
 
@@ -733,7 +723,7 @@ def greedy_evaluation(
         "mean_kite_height_m": float(res["mean_height"].mean()),
         "distances_m": d.tolist(),
     }
-    _write_json(run_dir / "greedy.json", out)
+    write_json(run_dir / "greedy.json", out)
     return out
 
 

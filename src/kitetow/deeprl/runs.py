@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from kitetow._io import fsync_dir, write_json
 from kitetow.config import Config
 from kitetow.deeprl.algos import (
     OFF_POLICY,
@@ -56,7 +57,7 @@ from kitetow.deeprl.algos import (
 )
 from kitetow.deeprl.envs import make_sb3_vec_env
 from kitetow.rl.episode import FLOAT_COLUMNS, INT_COLUMNS
-from kitetow.rl.trainer import atomic_savez, fsync_dir
+from kitetow.rl.trainer import atomic_savez
 from kitetow.runs import (
     CONFIG_FILE,
     METRICS_DIR,
@@ -82,17 +83,6 @@ WALL_TIME_COLUMN = ("wall_time", "wall-clock time of the run at the end of the e
 
 
 # ----------------------------------------------------------------------------- small helpers
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(data, f, indent=2, sort_keys=True)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    fsync_dir(path.parent)
-
-
 def _read_json(path: Path, what: str) -> dict[str, Any]:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -162,7 +152,7 @@ def create_deep_run(config: Config, out: Path, command: list[str] | None = None)
             meta["versions"][name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             meta["versions"][name] = "not installed"
-    _write_json(meta_path, meta)
+    write_json(meta_path, meta)
     return out
 
 
@@ -273,7 +263,7 @@ class Checkpoint:
         return ck
 
     def save(self, run_dir: Path) -> None:
-        _write_json(
+        write_json(
             run_dir / CHECKPOINT_JSON,
             {
                 "decisions": self.decisions, "episodes": self.episodes, "n_parts": self.n_parts,
@@ -391,7 +381,7 @@ def train_deep_run(
         return wall_before + time.perf_counter() - t_start
 
     def write_status(status: str, decisions: int) -> None:
-        _write_json(
+        write_json(
             run_dir / STATUS_FILE,
             {
                 "status": status, "decisions": decisions, "budget": dc.total_decisions,
@@ -485,6 +475,6 @@ def train_deep_run(
         "decisions_per_s": decisions / total_wall if total_wall > 0 else None,
         **final_metrics(metrics, window),
     }
-    _write_json(run_dir / "summary.json", summary)
+    write_json(run_dir / "summary.json", summary)
     write_status("complete", decisions)
     return RunResult(run_dir, "complete", episodes, decisions, total_wall)

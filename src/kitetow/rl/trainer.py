@@ -49,7 +49,7 @@ import numpy as np
 from numba import prange
 from numpy.typing import NDArray
 
-from kitetow._io import open_npz
+from kitetow._io import fsync_dir, open_npz
 from kitetow._jit import njit, njit_callee, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
@@ -293,20 +293,6 @@ def atomic_savez(path: Path, arrays: dict[str, Any]) -> None:
             os.unlink(tmp)
         raise
     fsync_dir(path.parent)
-
-
-def fsync_dir(folder: Path) -> None:
-    """fsync a directory so that a rename in it is durable (no-op where unsupported)."""
-    try:
-        dfd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(dfd)
-    except OSError:
-        pass
-    finally:
-        os.close(dfd)
 
 
 def prefer_passive_wait() -> None:

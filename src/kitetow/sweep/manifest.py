@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import os
 from pathlib import Path
 from typing import Any
 
+from kitetow._io import write_json
 from kitetow.config import Config, load_config
 from kitetow.sweep.spec import SweepError, SweepSpec, values_json
 
@@ -29,15 +29,7 @@ def _now() -> str:
 
 def write_manifest(sweep_dir: Path, data: dict[str, Any]) -> None:
     """Write ``sweep_dir/sweep.json`` atomically."""
-    path = Path(sweep_dir) / MANIFEST_FILE
-    tmp = path.with_name(f".{path.name}.tmp")
-    data = {**data, "updated": _now()}
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(data, f, indent=2, sort_keys=False)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_json(Path(sweep_dir) / MANIFEST_FILE, {**data, "updated": _now()}, sort_keys=False)
 
 
 def read_manifest(sweep_dir: str | Path) -> dict[str, Any]:
