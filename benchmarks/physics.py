@@ -29,7 +29,7 @@ from kitetow._rng import integer, seed_states, uniform
 from kitetow.config import Config, parse_config
 from kitetow.physics import layout as L
 from kitetow.physics import pack, reset_state, run_decision
-from kitetow.physics.decision import BATCH_LANES, batch_mode, batch_wind_data, run_decision_batch
+from kitetow.physics.decision import BATCH_LANES, batch_wind, batch_wind_data, run_decision_batch
 from kitetow.physics.integrators import WIND_AT_START, get_integrator
 from kitetow.wind import ConstantWind, LogNoiseWind, WindSource
 
@@ -89,9 +89,10 @@ def measure_batch(config: Config, wind: WindSource, n_decisions: int, repeats: i
     outs = np.zeros((BATCH_LANES, L.N_OUT))
     status = np.zeros(BATCH_LANES, dtype=np.int64)
     wdata = batch_wind_data(wind.data)
-    mode = batch_mode(WIND_AT_START[config.integrator.scheme], wind.vectorisable, wind.stochastic)
-    assert mode is not None, "this wind and integrator run the scalar kernel"
-    args = (pa.p, pa.cl, pa.cd, pa.psi, step, wind.kernel, wdata, env_rng, *mode, rng)
+    bw = batch_wind(WIND_AT_START[config.integrator.scheme], wind)
+    assert bw is not None, "this wind and integrator run the scalar kernel"
+    mode, kernel = bw
+    args = (pa.p, pa.cl, pa.cd, pa.psi, step, kernel, wdata, env_rng, *mode, rng)
     random_decisions_batch(env, *args, 2, outs, status)
     rounds = max(1, n_decisions // BATCH_LANES)
     return best_rate(lambda: random_decisions_batch(env, *args, rounds, outs, status), repeats)

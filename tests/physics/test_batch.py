@@ -12,7 +12,9 @@ from kitetow.physics.decision import (
     BATCH_FUSED,
     BATCH_LANES,
     BATCH_PREFETCHED,
+    BATCH_STAGED,
     batch_mode,
+    batch_wind,
     batch_wind_data,
     run_decision_batch,
 )
@@ -110,3 +112,81 @@ def test_batch_equals_scalar(scheme: str, wind: object, n_env: int) -> None:
                 if status[k] != L.RUNNING:
                     reset_state(env[k], pa.p, 10.0, 0.0, 1.0, 0.0, 7, 5, 0.0)
     assert {L.RUNNING, L.CRASHED} <= seen or {L.RUNNING, L.TIME_LIMIT} <= seen
+
+
+@pytest.mark.parametrize(
+    ("time_interpolation", "z", "amplification"),
+    [("hold", _UNIFORM_Z, 1.0), ("linear", _CHEBYSHEV_Z, 1.3), ("hold", _CHEBYSHEV_Z, 1.0)],
+    ids=["hold-uniform", "linear-table", "hold-table"],
+)
+def test_staged_gridded_equals_scalar_bit_for_bit(
+    time_interpolation: str, z: np.ndarray, amplification: float
+) -> None:
+    """A gridded wind in the staged mode (cell and frame cached per lane, the blend and the
+    cell check vectorised): bit for bit the scalar kernel, while the kites cross cells, frames
+    and the periodic box (starts far outside it in x and y, at flow times beyond the series)."""
+    wind = _gridded(time_interpolation, z)
+    if amplification != 1.0:
+        wind = GriddedWind(
+            wind.frames.copy(), wind.z, x0=0.0, dx=10.0, y0=-90.0, dy=10.0, dt_frame=1.5,
+            time_interpolation=time_interpolation, amplification=amplification,  # type: ignore[arg-type]
+        )  # fmt: skip
+    cfg = config_with(episode={"duration": 8.0})
+    pa = pack(cfg)
+    step = get_integrator("semi_implicit_euler")
+    hooks = batch_wind(WIND_AT_START["semi_implicit_euler"], wind)
+    assert hooks is not None
+    assert hooks[0] == BATCH_STAGED
+    assert hooks[1] is wind.staged
+    rng = np.random.default_rng(11)
+    env = np.zeros((BATCH_LANES, L.N_STATE))
+    for k in range(BATCH_LANES):
+        reset_state(
+            env[k], pa.p, rng.uniform(-2000.0, 2000.0), rng.uniform(-500.0, 500.0),
+            rng.uniform(0.3, 1.3), rng.uniform(-0.5, 0.5), int(rng.integers(0, 12)),
+            int(rng.integers(0, 11)), rng.uniform(0.0, 20.0),
+        )  # fmt: skip
+    env_rng = seed_states(0, BATCH_LANES)
+    rows = np.arange(BATCH_LANES, dtype=np.int64)
+    outs = np.zeros((BATCH_LANES, L.N_OUT))
+    status = np.zeros(BATCH_LANES, dtype=np.int64)
+    ref = env.copy()
+    out_ref = np.zeros_like(outs)
+    st_ref = np.zeros_like(status)
+    for _ in range(40):
+        acts = rng.integers(0, 9, BATCH_LANES)
+        for k in rows:
+            st_ref[k] = run_decision(
+                ref[k], pa.p, pa.cl, pa.cd, pa.psi, int(acts[k]), step, wind.kernel,
+                wind.data, env_rng[k], out_ref[k],
+            )  # fmt: skip
+        run_decision_batch(
+            env, rows, pa.p, pa.cl, pa.cd, pa.psi, acts, step, hooks[1], wind.data, env_rng,
+            *hooks[0], outs, status,
+        )  # fmt: skip
+        np.testing.assert_array_equal(status, st_ref)
+        np.testing.assert_array_equal(env, ref)
+        np.testing.assert_array_equal(outs, out_ref)
+        for k in rows:
+            if status[k] != L.RUNNING:
+                x0 = rng.uniform(-2000.0, 2000.0)
+                reset_state(env[k], pa.p, x0, 0.0, 1.0, 0.0, 7, 5, rng.uniform(0.0, 20.0))
+                reset_state(ref[k], pa.p, x0, 0.0, 1.0, 0.0, 7, 5, float(env[k, L.S_WIND_T0]))
+
+
+def test_z_row_starts_are_the_lookup_thresholds() -> None:
+    """The exact start of every row of a table of levels: the compiled lookup gives row r on
+    [starts[r], starts[r + 1]) and a different row one float below starts[r]."""
+    from kitetow.wind.gridded.samplers import _z_rows
+
+    wind = _gridded("hold", _CHEBYSHEV_Z)
+    blob, starts = wind.data
+    rng = np.random.default_rng(2)
+    z = np.concatenate(
+        [rng.uniform(-5.0, 60.0, 4000), starts[1:-1], np.nextafter(starts[1:-1], -np.inf)]
+    )
+    got = np.empty(z.size, dtype=np.int64)
+    _z_rows(blob, z, got)
+    np.testing.assert_array_equal(got, np.searchsorted(starts, z, side="right") - 1)
+    assert np.all(np.diff(starts) > 0)
+    assert starts.size == _CHEBYSHEV_Z.size + 2

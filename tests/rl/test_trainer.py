@@ -196,9 +196,9 @@ def test_batch_mode_shares_one_table() -> None:
 
 @pytest.mark.parametrize("kind", ["gridded", "lognoise", "constant"])
 def test_batch_physics_for_every_wind_and_thread_count(kind: str) -> None:
-    """K = 16: every wind goes through the SIMD kernel with semi-implicit Euler (fused or
-    prefetched), RK4 only with a fused wind; 1 and 2 threads give bit-identical runs."""
-    from kitetow.physics.decision import BATCH_FUSED, BATCH_PREFETCHED
+    """K = 16: every wind goes through the SIMD kernel with semi-implicit Euler (fused, staged
+    or prefetched), RK4 only with a fused wind; 1 and 2 threads give bit-identical runs."""
+    from kitetow.physics.decision import BATCH_FUSED, BATCH_PREFETCHED, BATCH_STAGED
     from kitetow.wind.gridded import GriddedWind
 
     wind = None
@@ -212,7 +212,8 @@ def test_batch_physics_for_every_wind_and_thread_count(kind: str) -> None:
         cfg = small_config(wind={"kind": kind}, train={"n_envs": 16, "budget_decisions": 1600})
     tr = Trainer(cfg, wind=wind)
     assert tr.batch_physics
-    assert tr.wind_hooks == (BATCH_FUSED if kind == "constant" else BATCH_PREFETCHED)
+    expected = {"constant": BATCH_FUSED, "lognoise": BATCH_PREFETCHED, "gridded": BATCH_STAGED}
+    assert tr.wind_hooks == expected[kind]
     # RK4 samples the wind four times a step: only a fused wind goes through the SIMD kernel
     rk4 = cfg.model_copy(update={"integrator": cfg.integrator.model_copy(update={"scheme": "rk4"})})
     assert Trainer(rk4, wind=wind).batch_physics == (kind == "constant")

@@ -313,7 +313,11 @@ _R_CRASH = 22  # 1 after a crash
 _R_CL, _R_CD, _R_CPSI, _R_SPSI = 23, 24, 25, 26  # controls of the interval
 _R_T0, _R_NF = 27, 28  # flow-time offset and step count at the start (t = t0 + (n + i) h)
 _R_U = 29  # 3 rows: the wind at the lane's kite at the start of the step (prefetched winds)
-_N_ROWS = 32
+_R_STALE = 32  # staged winds: 1 when the lane's rows must be staged before the next step
+_R_STAGE = 33  # STAGE_ROWS rows: the lane's state of a staged wind (its own layout)
+#: Rows of a lane's scratch a staged wind may use (:data:`BATCH_STAGED`).
+STAGE_ROWS = 80
+_N_ROWS = _R_STAGE + STAGE_ROWS
 
 
 # The two ways the batch kernel gets the wind, each a pair of compiled hooks (prefetch, lane
@@ -363,29 +367,62 @@ def _given_wind(
 
 @njit_inline
 def _lane_step_fused(
-    step: Any, pt: Any, y: Any, t: float, cl: float, cd: float, cpsi: float, spsi: float,
-    wind: Any, wdata: Any, wrng: np.ndarray, u: tuple[float, float, float],
+    step: Any, pt: Any, y: Any, t: float, tn: float, cl: float, cd: float, cpsi: float,
+    spsi: float, wind: Any, wdata: Any, wrng: np.ndarray, z: np.ndarray, k: int,
 ) -> Any:  # fmt: skip
-    """Fused mode: the step with the wind sampler itself (``u`` unused)."""
-    return step(pt, y, t, cl, cd, cpsi, spsi, wind, wdata, wrng)
+    """Fused mode: the step with the wind sampler itself (the scratch ``z`` unused).
+
+    Every lane step returns ``(y1, aux, stale)``; ``stale`` is 1.0 when the lane needs the
+    ``prefetch`` hook before its next step (at flow time ``tn``): the prefetched mode always,
+    the staged mode when the lane's rows no longer hold, the fused mode never."""
+    y1, aux = step(pt, y, t, cl, cd, cpsi, spsi, wind, wdata, wrng)
+    return y1, aux, 0.0
 
 
 @njit_inline
 def _lane_step_prefetched(
-    step: Any, pt: Any, y: Any, t: float, cl: float, cd: float, cpsi: float, spsi: float,
-    wind: Any, wdata: Any, wrng: np.ndarray, u: tuple[float, float, float],
+    step: Any, pt: Any, y: Any, t: float, tn: float, cl: float, cd: float, cpsi: float,
+    spsi: float, wind: Any, wdata: Any, wrng: np.ndarray, z: np.ndarray, k: int,
 ) -> Any:  # fmt: skip
-    """Prefetched mode: the step with the lane's prefetched wind ``u``.
+    """Prefetched mode: the step with the lane's prefetched wind (scratch rows ``_R_U``)."""
+    u = (z[_R_U, k], z[_R_U + 1, k], z[_R_U + 2, k])
+    y1, aux = step(pt, y, t, cl, cd, cpsi, spsi, _given_wind, u, wrng)
+    return y1, aux, 1.0  # sampled again before every step
 
-    The hooks take the wind as three floats, not the scratch array, so that no array argument
-    (reference counting, alias checks) enters the vectorised loop of either mode."""
-    return step(pt, y, t, cl, cd, cpsi, spsi, _given_wind, u, wrng)
+
+@njit_inline
+def _prefetch_staged(
+    z: np.ndarray, n: int, fi: float, h: float, wind: Any, wdata: Any, env_rng: np.ndarray,
+    rows: np.ndarray,
+) -> bool:  # fmt: skip
+    """Staged mode: the wind's stage (form 1) for every running lane whose rows
+    ``z[_R_STAGE:, k]`` no longer hold at its point (see :data:`BATCH_STAGED`)."""
+    for k in range(n):
+        if fi < z[_R_LIM, k] and z[_R_STALE, k] != 0.0:
+            t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
+            wind((wdata, z, _R_STAGE, k), env_rng[rows[k]], t, z[0, k], z[1, k], z[2, k], 1)
+    return True
+
+
+@njit_inline
+def _lane_step_staged(
+    step: Any, pt: Any, y: Any, t: float, tn: float, cl: float, cd: float, cpsi: float,
+    spsi: float, wind: Any, wdata: Any, wrng: np.ndarray, z: np.ndarray, k: int,
+) -> Any:  # fmt: skip
+    """Staged mode: the step with the staged wind as the sampler of the lane's rows (its data
+    ``(wdata, scratch, first row, lane)``, form 0), then the check (form 2) at the new point."""
+    lane = (wdata, z, _R_STAGE, k)
+    y1, aux = step(pt, y, t, cl, cd, cpsi, spsi, wind, lane, wrng)
+    ok, _, _ = wind(lane, wrng, tn, y1[0], y1[1], y1[2], 2)
+    return y1, aux, 1.0 - ok
 
 
 #: ``(prefetch, lane_step)`` hooks of the fused mode.
 BATCH_FUSED = (_prefetch_none, _lane_step_fused)
 #: ``(prefetch, lane_step)`` hooks of the prefetched mode.
 BATCH_PREFETCHED = (_prefetch_wind, _lane_step_prefetched)
+#: ``(prefetch, lane_step)`` hooks of the staged mode.
+BATCH_STAGED = (_prefetch_staged, _lane_step_staged)
 
 
 @njit_callee
@@ -468,15 +505,18 @@ def integrate_interval_batch(
         z[_R_U, k] = 0.0
         z[_R_U + 1, k] = 0.0
         z[_R_U + 2, k] = 0.0
+        z[_R_STALE, k] = 1.0  # a staged wind stages every lane before the first step
     wrng = env_rng[rows[0]]  # the fused mode draws nothing: any stream
     # the hook says whether it samples (a constant once inlined): the fused mode's no-op call,
     # with its array arguments, leaves the step loop entirely (it cost ~4 ns per lane-step)
     prefetches = prefetch(z, 0, 0.0, h, wind, wdata, env_rng, rows)
+    n_stale = 1  # lanes that need the hook before the next step (any, before the first)
     for i in range(n_max):
         fi = float(i)
-        if prefetches:
+        if prefetches and n_stale > 0:
             prefetch(z, n, fi, h, wind, wdata, env_rng, rows)
         n_live = 0
+        n_stale = 0
         for k in range(BATCH_LANES):  # the vectorised loop
             y = (
                 z[0, k], z[1, k], z[2, k], z[3, k], z[4, k],
@@ -485,11 +525,13 @@ def integrate_interval_batch(
             lim = z[_R_LIM, k]
             live = fi < lim
             t = z[_R_T0, k] + (z[_R_NF, k] + fi) * h
-            u = (z[_R_U, k], z[_R_U + 1, k], z[_R_U + 2, k])  # prefetched wind (if any)
-            y1, aux = lane_step(
-                step, pt, y, t, z[_R_CL, k], z[_R_CD, k], z[_R_CPSI, k], z[_R_SPSI, k],
-                wind, wdata, wrng, u,
+            tn = z[_R_T0, k] + (z[_R_NF, k] + (fi + 1.0)) * h  # of the next step (staged winds)
+            y1, aux, stale = lane_step(
+                step, pt, y, t, tn, z[_R_CL, k], z[_R_CD, k], z[_R_CPSI, k], z[_R_SPSI, k],
+                wind, wdata, wrng, z, k,
             )  # fmt: skip
+            z[_R_STALE, k] = stale
+            n_stale += 1 if stale != 0.0 else 0  # an integer sum vectorises, a float one not
             crash = live and y1[2] <= z_crash
             # every value is loaded unconditionally and chosen by selects (no masked loads)
             a0, a1, a2, a3 = z[_R_AUX, k], z[_R_AUX + 1, k], z[_R_AUX + 2, k], z[_R_AUX + 3, k]
@@ -582,36 +624,59 @@ def run_decision_batch(
     )  # fmt: skip
 
 
-def batch_mode(wind_at_start: bool, vectorisable: bool, stochastic: bool) -> tuple[Any, Any] | None:
+def batch_mode(
+    wind_at_start: bool, vectorisable: bool, stochastic: bool, staged: bool = False
+) -> tuple[Any, Any] | None:
     """The ``(prefetch, lane_step)`` hooks of :func:`integrate_interval_batch`, or None.
 
     What the wind source says of itself (:class:`kitetow.wind.base.WindSource`):
     ``vectorisable``, its sampler is deterministic arithmetic that can be inlined into the
-    vectorised step; ``stochastic``, it draws from the environment's random stream. What the
+    vectorised step; ``stochastic``, it draws from the environment's random stream; ``staged``,
+    it has a staged form (a scalar stage per lane, a vectorisable evaluation). What the
     integrator says (:data:`kitetow.physics.integrators.WIND_AT_START`): ``wind_at_start``, it
     samples the wind once per step, at the state it starts from. Fused when the wind
-    vectorises, prefetched when the integrator allows it, else None (the scalar kernel).
+    vectorises; else, when the integrator allows it, staged if the wind has the form, otherwise
+    prefetched; else None (the scalar kernel).
     """
     if vectorisable and not stochastic:
         return BATCH_FUSED
     if wind_at_start:
-        return BATCH_PREFETCHED
+        return BATCH_STAGED if staged else BATCH_PREFETCHED
     return None
 
 
+def batch_wind(wind_at_start: bool, source: Any) -> tuple[tuple[Any, Any], Any] | None:
+    """The hooks of :func:`batch_mode` for a wind ``source``, and the compiled function the
+    batch kernel receives as its ``wind`` (the source's ``staged`` form in the staged mode,
+    its ``kernel`` otherwise); None when the batch kernel does not take the pair.
+
+    ``source`` is read through its attributes only (the physics does not import the wind
+    package): ``kernel``, ``vectorisable``, ``stochastic`` and, optionally, ``staged`` (a
+    compiled staged form or None) with ``staged_rows`` (the rows it needs, at most
+    :data:`STAGE_ROWS`).
+    """
+    staged = getattr(source, "staged", None)
+    use_staged = staged is not None and int(getattr(source, "staged_rows", 0)) <= STAGE_ROWS
+    hooks = batch_mode(wind_at_start, source.vectorisable, source.stochastic, use_staged)
+    if hooks is None:
+        return None
+    return hooks, (staged if hooks is BATCH_STAGED else source.kernel)
+
+
 def batch_wind_data(data: tuple[Any, ...]) -> tuple[Any, ...]:
-    """The wind data with each small 1-D float array replaced by a tuple of its values.
+    """The wind data with each small 1-D float array replaced by a tuple of its values, if
+    every array of it is one (the parameter vectors of an arithmetic wind); else unchanged.
 
     Tuple entries are register values inside the batch kernel: no loads that LLVM must check
     at run time against the scratch stores (a check and a scalar copy of the loop otherwise).
     """
-    out: list[Any] = []
-    for a in data:
-        if isinstance(a, np.ndarray) and a.ndim == 1 and a.dtype == np.float64 and a.size <= 16:
-            out.append(tuple(float(v) for v in a))
-        else:
-            out.append(a)
-    return tuple(out)
+
+    def small(a: Any) -> bool:
+        return isinstance(a, np.ndarray) and a.ndim == 1 and a.dtype == np.float64 and a.size <= 16
+
+    if not all(small(a) for a in data):  # only the parameter vectors of an arithmetic wind
+        return tuple(data)
+    return tuple(tuple(float(v) for v in a) for a in data)
 
 
 @njit

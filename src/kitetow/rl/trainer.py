@@ -57,7 +57,7 @@ from kitetow.physics.decision import (
     BATCH_FUSED,
     BATCH_LANES,
     N_ACTIONS,
-    batch_mode,
+    batch_wind,
     run_decision,
     run_decision_batch,
 )
@@ -571,11 +571,13 @@ class Trainer:
         self.phys = pack(config)
         self.step = get_integrator(config.integrator.scheme)
         # K >= 16 with a wind and an integrator the SIMD kernel takes: through the batch kernel
-        mode = batch_mode(
-            WIND_AT_START[config.integrator.scheme], wind.vectorisable, wind.stochastic
-        )
-        self.batch_physics = int(config.train.n_envs) >= BATCH_MIN_ENVS and mode is not None
-        self.wind_hooks: tuple[Any, Any] = mode if self.batch_physics and mode else BATCH_FUSED
+        bw = batch_wind(WIND_AT_START[config.integrator.scheme], wind)
+        self.batch_physics = int(config.train.n_envs) >= BATCH_MIN_ENVS and bw is not None
+        self.wind_hooks: tuple[Any, Any] = BATCH_FUSED
+        #: The wind function the physics rounds receive (a staged form in the batch kernel).
+        self.wind_kernel: Any = wind.kernel
+        if self.batch_physics and bw is not None:
+            self.wind_hooks, self.wind_kernel = bw
         if self.batch_physics:
             self.physics_round = _physics_round_batch
         elif int(config.train.n_envs) == 1:
@@ -673,7 +675,7 @@ class Trainer:
         mi = np.zeros((rows, N_MI), dtype=np.int64)
         p = self.phys
         n = _train_chunk(
-            p.p, p.cl, p.cd, p.psi, self.step, self.wind.kernel, self.wind.data,
+            p.p, p.cl, p.cd, p.psi, self.step, self.wind_kernel, self.wind.data,
             self.physics_round, self.wind_hooks[0], self.wind_hooks[1], self.space.beta_edges,
             self.rp, self.sp, self.ic, int(state.budget[0]),
             state.q, state.visits, state.counters, state.agent_rng, state.env_state, state.env_rng,

@@ -62,7 +62,7 @@ from kitetow.env import (
 from kitetow.physics.decision import (
     BATCH_FUSED,
     BATCH_LANES,
-    batch_mode,
+    batch_wind,
     integrate_interval,
     integrate_interval_batch,
 )
@@ -387,23 +387,19 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
-        hooks = batch_mode(
-            WIND_AT_START[setup.config.integrator.scheme],
-            setup.wind.vectorisable,
-            setup.wind.stochastic,
-        )
-        if batch and hooks is None:
+        bw = batch_wind(WIND_AT_START[setup.config.integrator.scheme], setup.wind)
+        if batch and bw is None:
             raise ValueError(
                 f"batch = True: the SIMD batch kernel does not take the wind "
                 f"{type(setup.wind).__name__} with the integrator "
                 f"{setup.config.integrator.scheme!r} (see physics.decision.batch_mode)"
             )
-        use_batch = hooks is not None and (
+        use_batch = bw is not None and (
             bool(batch) if batch is not None else self.num_envs >= BATCH_MIN_ENVS
         )
         #: True when the physics goes through the SIMD batch kernel.
         self.batch_physics = use_batch
-        self._hooks: tuple[Any, Any] = hooks if use_batch and hooks else BATCH_FUSED
+        self._set_wind_hooks()
 
         n = self.num_envs
         nf = len(setup.features)
@@ -435,7 +431,7 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         ph = st.phys
         return (
             self._s, self._ctrl, self._acts, self._modes, st.ap, ph.p, ph.cl, ph.cd, ph.psi,
-            ph.alpha, self._integrator, st.wind.kernel, self._wdata, self._wrng,
+            ph.alpha, self._integrator, self._wind_kernel, self._wdata, self._wrng,
             self._next_rng, st.ic, self._hooks[0], self._hooks[1], self._out, self._status,
             st.rp, st.space.beta_edges, st.codes, st.low, st.high, self._feats, self._res,
             self.autoreset_mode == AutoresetMode.SAME_STEP, self._final_feats, self._final_res,
@@ -455,18 +451,23 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for key in ("_integrator", "_kernel", "_hooks", "_args"):
+        for key in ("_integrator", "_kernel", "_hooks", "_wind_kernel", "_args"):
             state.pop(key, None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        st = self._setup
-        hooks = batch_mode(
-            WIND_AT_START[st.config.integrator.scheme], st.wind.vectorisable, st.wind.stochastic
-        )
-        self._hooks = hooks if self.batch_physics and hooks else BATCH_FUSED
+        self._set_wind_hooks()
         self._bind_kernels()
+
+    def _set_wind_hooks(self) -> None:
+        """The batch kernel's wind hooks and the wind function the step kernel receives."""
+        st = self._setup
+        bw = batch_wind(WIND_AT_START[st.config.integrator.scheme], st.wind)
+        if self.batch_physics and bw is not None:
+            self._hooks, self._wind_kernel = bw
+        else:
+            self._hooks, self._wind_kernel = BATCH_FUSED, st.wind.kernel
 
     # ------------------------------------------------------------------ properties
     @property

@@ -39,6 +39,22 @@ class WindSource(ABC):
     vectorisable: bool = False
     #: The sampler draws from the environment's random stream ``rng``.
     stochastic: bool = False
+    #: Rows of the batch kernel's per-lane scratch that :attr:`staged` uses (0: no staged form).
+    staged_rows: int = 0
+
+    @property
+    def staged(self) -> Callable[..., tuple[float, float, float]] | None:
+        """The sampler in the batch kernel's staged form, or None (the default).
+
+        Two forms of one compiled function. ``staged(data, rng, t, x, y, z, zs, b, k)``, the
+        *stage*: a scalar call per lane ``k`` before each physics step that may keep what it
+        likes in the rows ``b .. b + staged_rows`` of column ``k`` of the 2-D float64 scratch
+        ``zs`` (it returns zeros). ``staged((data, zs, b, k), rng, t, x, y, z)``, the
+        *evaluation*: a sampler of the lane's rows, vectorisable arithmetic (no gathers from
+        tables, no random numbers), equal to ``kernel`` at the point the stage saw
+        (:data:`kitetow.physics.decision.BATCH_STAGED`).
+        """
+        return None
 
     @property
     @abstractmethod

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Literal, NamedTuple, TypedDict
 
 import numpy as np
+from numpy.typing import NDArray
 
 from kitetow._jit import njit, njit_inline
 from kitetow.wind.gridded.errors import GriddedWindError
@@ -249,6 +250,296 @@ def gridded_linear_kernel(
     hu, hv, hw = gt * u2 + ft * u3, gt * v2 + ft * v3, gt * w2 + ft * w3  # upper level
     gz = 1.0 - fz
     return gz * lu + fz * hu, gz * lv + fz * hv, gz * lw + fz * hw
+
+
+# ------------------------------------------------------------------- staged (SIMD batch) form
+# The batch kernel's staged mode (kitetow.physics.decision.BATCH_STAGED) takes a sample apart:
+# * the *stage* (scalar, for one lane, only when the lane left its cell or frame): finds cell
+#   and frame with _cell/_frame above, copies the cell's corner values into the lane's rows of
+#   the kernel's scratch and writes, per axis, the affine map from the coordinate to the
+#   fraction that the scalar sampler uses there, with the interval in which that map holds;
+# * the *evaluation* (vectorised, every step): the fractions from those maps and the blend of
+#   the corners, the arithmetic of the samplers above in the same order (the same numbers);
+# * the *check* (vectorised, after every step): whether the lane's next point is still inside
+#   the intervals; if not, the next step stages the lane again.
+# Periodic axes x, y, t: the scalar sampler computes s = q inv_d + c (inside the box, 0 <= s <
+# n) or s_b = q inv_d + c_b (outside it) and the fraction s' - trunc(s'); the rows keep c' (c or
+# c_b), trunc(s') and whether the point was inside. The z axis: the fraction is (z A + B) - C
+# (uniform levels: A = 1/dz, B = -z_0/dz, C = the cell; table: the record's A, B and C = 0;
+# below / above the levels: A = 0 and B = 0 / 1), valid while v = clamp(z P + Q, lo, hi) (the
+# uniform u, or the table's bin coordinate) stays in [V0, V1) and z in [Z0, Z1) (the side of
+# the bin's level). A non-finite or absurd coordinate fails every check (staged each step).
+# Everything the evaluation and the check read is in the lane's rows, the field's constants too
+# (no load from the blob inside the vectorised loop: it would need run-time alias checks
+# against the scratch), and every value is read unconditionally (selects, no branches).
+_W_C = 0  # 48 rows: corners, 12 per level and frame: component c at 4 c + (p, p+x, p+y, p+x+y)
+_W_X, _W_Y, _W_T = 48, 54, 60  # per periodic axis: c', trunc(s'), inside (1/0), 1/d, c, n
+_W_ZA, _W_ZB, _W_ZC, _W_ZP, _W_ZQ, _W_ZLO, _W_ZHI = 66, 67, 68, 69, 70, 71, 72
+_W_V0, _W_V1, _W_Z0, _W_Z1 = 73, 74, 75, 76
+_W_AMP = 77
+STAGED_ROWS = 78
+_INF = np.inf
+
+
+@njit_inline
+def _fill(a: np.ndarray, zs: np.ndarray, r: int, k: int, p: np.uint64, sy: np.uint64) -> None:
+    """The 12 corner values of one level of one frame (first corner ``p``) into rows ``r``."""
+    o = np.uint64(3)
+    q = p + sy
+    for c in range(3):
+        uc = np.uint64(c)
+        zs[r + 4 * c, k] = a[p + uc]
+        zs[r + 4 * c + 1, k] = a[p + o + uc]
+        zs[r + 4 * c + 2, k] = a[q + uc]
+        zs[r + 4 * c + 3, k] = a[q + o + uc]
+
+
+@njit_inline
+def _axis_map(
+    zs: np.ndarray, r: int, k: int, q: float, inv_d: float, c: float, cb: float, nf: float
+) -> None:
+    """Rows ``r``..``r + 5`` of a periodic axis: c', trunc(s'), inside, 1/d, c, n (above)."""
+    s = q * inv_d + c
+    inside = s >= 0.0 and s < nf
+    cu = c if inside else cb
+    su = q * inv_d + cu
+    ok = su > -_S_LIMIT and su < _S_LIMIT  # else NaN: the check fails, the stage runs again
+    zs[r, k] = cu
+    zs[r + 1, k] = float(int(su)) if ok else np.nan
+    zs[r + 2, k] = 1.0 if inside else 0.0
+    zs[r + 3, k] = inv_d
+    zs[r + 4, k] = c
+    zs[r + 5, k] = nf
+
+
+@njit_inline
+def _axis_ok(zs: np.ndarray, r: int, k: int, q: float) -> bool:
+    """The check of a periodic axis at coordinate ``q``."""
+    cu, i, was_inside = zs[r, k], zs[r + 1, k], zs[r + 2, k]
+    inv_d, c, nf = zs[r + 3, k], zs[r + 4, k], zs[r + 5, k]
+    s = q * inv_d + c
+    inside = (s >= 0.0) & (s < nf)
+    su = q * inv_d + cu
+    return (inside == (was_inside != 0.0)) & (su >= i) & (su < i + 1.0)
+
+
+@njit_inline
+def _axis_fraction(zs: np.ndarray, r: int, k: int, q: float) -> float:
+    """The fraction of a periodic axis at coordinate ``q`` (as ``_periodic``)."""
+    return (q * zs[r + 3, k] + zs[r, k]) - zs[r + 1, k]
+
+
+@njit_inline
+def _z_row(a: np.ndarray, z: float) -> tuple[int, float, float]:
+    """Row of the z table's map at height ``z`` (0 below the levels, k + 1 in cell k, nz
+    above) with its (A, B): the record selection of ``_level``, the same arithmetic."""
+    last = np.float64(a[2 * G_NL]) - 1.0
+    zb = z * _hl(a, G_LUT_INV) + _hl(a, G_LUT_C)
+    zb = zb if zb > 0.0 else 0.0
+    zb = zb if zb < last else last
+    rec = np.uint64(int(a[2 * G_O_LUT])) + np.uint64(REC) * np.uint64(int(zb))
+    k = int(a[rec + np.uint64(3)])
+    if z >= np.float64(a[rec]):
+        za, zb_ = np.float64(a[rec + np.uint64(4)]), np.float64(a[rec + np.uint64(5)])
+        k += int(a[rec + np.uint64(6)])
+    else:
+        za, zb_ = np.float64(a[rec + np.uint64(1)]), np.float64(a[rec + np.uint64(2)])
+    if za == 0.0:
+        return (0 if zb_ == 0.0 else int(a[2 * G_KZ_MAX]) + 2), za, zb_
+    return k + 1, za, zb_
+
+
+@njit
+def _z_rows(a: np.ndarray, z: np.ndarray, out: np.ndarray) -> None:
+    """:func:`_z_row` of every height ``z[i]`` into ``out[i]``."""
+    for i in range(z.shape[0]):
+        out[i] = _z_row(a, z[i])[0]
+
+
+def z_row_starts(blob: np.ndarray) -> NDArray[np.float64]:
+    """The lowest height of each row of a non-uniform z table, exactly (float64), as the
+    compiled lookup decides it: ``starts[r]`` for rows r = 0 .. nz, ``starts[nz + 1] = inf``
+    (the staged sampler's z interval; a bisection on the ordered float64 values)."""
+    nz = int(blob[2 * G_KZ_MAX]) + 2
+    rows = np.arange(1, nz + 1)
+    lo = _ordered(np.full(nz, -1e300))
+    hi = _ordered(np.full(nz, 1e300))
+    got = np.empty(nz, dtype=np.int64)
+    while np.any(hi > lo + 1):
+        mid = (lo >> 1) + (hi >> 1) + (lo & hi & 1)  # the floor of the mean, no overflow
+        _z_rows(blob, _unordered(mid), got)
+        above = got >= rows
+        hi = np.where(above, mid, hi)
+        lo = np.where(above, lo, mid)
+    return np.concatenate([[-np.inf], _unordered(hi), [np.inf]])
+
+
+_SIGN = np.int64(-(2**63))
+
+
+def _ordered(x: NDArray[np.float64]) -> NDArray[np.int64]:
+    """float64 values as int64 in the same order (-0.0 and 0.0 both map to 0)."""
+    b = x.view(np.int64)
+    return np.where(b >= 0, b, -(b & ~_SIGN))
+
+
+def _unordered(o: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The inverse of :func:`_ordered`."""
+    return np.where(o >= 0, o, (-o) | _SIGN).astype(np.int64).view(np.float64)
+
+
+@njit_inline
+def _z_map(a: np.ndarray, data_starts: np.ndarray, zs: np.ndarray, r: int, k: int,
+           z: float) -> None:  # fmt: skip
+    """The z rows (from ``r``) of lane ``k`` at height ``z``: the cases of ``_level``."""
+    if a[2 * G_Z_UNIFORM] != 0.0:
+        p, q = _hl(a, G_INV_DZ), _hl(a, G_CZ)
+        top = np.float64(a[2 * G_Z_TOP])
+        kmax = float(int(a[2 * G_KZ_MAX]))
+        u = z * p + q
+        za, zb, zc, v0, v1 = p, q, 0.0, np.nan, np.nan  # NaN: no interval holds
+        if u < 0.0:  # below the lowest level: fraction 0 of cell 0
+            za, zb, v0, v1 = 0.0, 0.0, -_INF, 0.0
+        elif u > top:  # above the highest: fraction 1 of the top cell
+            za, zb, v0, v1 = 0.0, 1.0, np.nextafter(top, _INF), _INF
+        elif u >= 0.0:
+            kc = min(float(int(u)), kmax)
+            zc, v0 = kc, kc
+            v1 = kc + 1.0 if kc < kmax else np.nextafter(top, _INF)
+        lo, hi, z0, z1 = -_INF, _INF, -_INF, _INF
+    else:  # the table: the interval of heights of the row (z_row_starts), fraction z A + B
+        row, za, zb = _z_row(a, z)
+        zst = data_starts
+        p, q, zc, lo, hi, v0, v1 = 0.0, 0.0, 0.0, -_INF, _INF, -_INF, _INF
+        z0, z1 = zst[row], zst[row + 1]
+    zs[r + _W_ZA, k], zs[r + _W_ZB, k], zs[r + _W_ZC, k] = za, zb, zc
+    zs[r + _W_ZP, k], zs[r + _W_ZQ, k] = p, q
+    zs[r + _W_ZLO, k], zs[r + _W_ZHI, k] = lo, hi
+    zs[r + _W_V0, k], zs[r + _W_V1, k] = v0, v1
+    zs[r + _W_Z0, k], zs[r + _W_Z1, k] = z0, z1
+
+
+@njit_inline
+def _z_ok(zs: np.ndarray, r: int, k: int, z: float) -> bool:
+    """The check of the z rows (from ``r``) at height ``z``."""
+    v = z * zs[r + _W_ZP, k] + zs[r + _W_ZQ, k]
+    lo, hi = zs[r + _W_ZLO, k], zs[r + _W_ZHI, k]
+    v0, v1, z0, z1 = zs[r + _W_V0, k], zs[r + _W_V1, k], zs[r + _W_Z0, k], zs[r + _W_Z1, k]
+    v = v if v > lo else lo
+    v = v if v < hi else hi
+    return (v >= v0) & (v < v1) & (z >= z0) & (z < z1)
+
+
+@njit_inline
+def _stage(a: np.ndarray, starts: np.ndarray, zs: np.ndarray, r: int, k: int, t: float,
+           x: float, y: float, z: float, two_frames: bool) -> None:  # fmt: skip
+    """The stage of lane ``k`` (rows from ``r``): the maps of the axes, the cell's corners."""
+    off, _, _, _, _, _ = _cell(a, x, y, z)
+    kf, k1, _ = _frame(a, t)
+    nx, ny, nt = np.float64(a[2 * G_NX]), np.float64(a[2 * G_NY]), np.float64(a[2 * G_NT])
+    _axis_map(zs, r + _W_X, k, x, _hl(a, G_INV_DX), _hl(a, G_CX), _hl(a, G_CBX), nx)
+    _axis_map(zs, r + _W_Y, k, y, _hl(a, G_INV_DY), _hl(a, G_CY), _hl(a, G_CBY), ny)
+    _axis_map(zs, r + _W_T, k, t, _hl(a, G_INV_DT), _hl(a, G_CT), _hl(a, G_CBT), nt)
+    _z_map(a, starts, zs, r, k, z)
+    zs[r + _W_AMP, k] = _hl(a, G_AMP)
+    sy = np.uint64(int(a[2 * G_ST_Y]))
+    sz = np.uint64(int(a[2 * G_ST_Z]))
+    p = _start(a, off, kf)
+    _fill(a, zs, r + _W_C, k, p, sy)
+    _fill(a, zs, r + _W_C + 12, k, p + sz, sy)
+    if two_frames:
+        q = _start(a, off, k1)
+        _fill(a, zs, r + _W_C + 24, k, q, sy)
+        _fill(a, zs, r + _W_C + 36, k, q + sz, sy)
+
+
+@njit_inline
+def _ok(a: np.ndarray, zs: np.ndarray, r: int, k: int, t: float, x: float, y: float,
+        z: float) -> bool:  # fmt: skip
+    """The check of lane ``k`` (rows from ``r``) at the point, all four axes."""
+    ox = _axis_ok(zs, r + _W_X, k, x)
+    oy = _axis_ok(zs, r + _W_Y, k, y)
+    ot = _axis_ok(zs, r + _W_T, k, t)
+    return ox & oy & ot & _z_ok(zs, r, k, z)
+
+
+@njit_inline
+def _weights(
+    a: np.ndarray, zs: np.ndarray, r: int, k: int, t: float, x: float, y: float, z: float
+) -> tuple[float, float, float, float, float, float]:
+    """``(gx, fx, gy, fy, fz, ft)`` of lane ``k`` at the point, as ``_cell`` and ``_frame``."""
+    fx = _axis_fraction(zs, r + _W_X, k, x)
+    fy = _axis_fraction(zs, r + _W_Y, k, y)
+    ft = _axis_fraction(zs, r + _W_T, k, t)
+    fz = (z * zs[r + _W_ZA, k] + zs[r + _W_ZB, k]) - zs[r + _W_ZC, k]
+    amp = zs[r + _W_AMP, k]
+    return amp * (1.0 - fx), amp * fx, 1.0 - fy, fy, fz, ft
+
+
+@njit_inline
+def _blend(zs: np.ndarray, r: int, k: int, gx: float, fx: float, gy: float,
+           fy: float) -> tuple[float, float, float]:  # fmt: skip
+    """:func:`_bilinear` of the 12 corner rows from ``r``."""
+    u = gy * (gx * zs[r, k] + fx * zs[r + 1, k]) + fy * (gx * zs[r + 2, k] + fx * zs[r + 3, k])
+    v = gy * (gx * zs[r + 4, k] + fx * zs[r + 5, k]) + fy * (gx * zs[r + 6, k] + fx * zs[r + 7, k])
+    w = gy * (gx * zs[r + 8, k] + fx * zs[r + 9, k]) + fy * (
+        gx * zs[r + 10, k] + fx * zs[r + 11, k]
+    )
+    return u, v, w
+
+
+@njit_inline
+def gridded_hold_staged(
+    lane: Any, rng: np.ndarray, t: float, x: float, y: float, z: float, form: int = 0
+) -> tuple[float, float, float]:
+    """:func:`gridded_hold_kernel` in the staged form (see above and
+    :attr:`kitetow.wind.base.WindSource.staged`): ``lane = (data, zs, r, k)``, the source's
+    data and the scratch ``zs`` whose rows from ``r`` in column ``k`` belong to the lane.
+    ``form``: 0 the evaluation, 1 the stage, 2 the check (1.0 if the rows hold at the point;
+    a constant at each call site, so the inlined code keeps one form)."""
+    data, s, r, k = lane
+    a = data[0]
+    if form == 1:
+        _stage(a, data[1], s, r, k, t, x, y, z, False)
+        return 0.0, 0.0, 0.0
+    if form == 2:
+        return (1.0 if _ok(a, s, r, k, t, x, y, z) else 0.0), 0.0, 0.0
+    gx, fx, gy, fy, fz, _ = _weights(a, s, r, k, t, x, y, z)
+    u0, v0, w0 = _blend(s, r + _W_C, k, gx, fx, gy, fy)
+    u1, v1, w1 = _blend(s, r + _W_C + 12, k, gx, fx, gy, fy)
+    gz = 1.0 - fz
+    return gz * u0 + fz * u1, gz * v0 + fz * v1, gz * w0 + fz * w1
+
+
+@njit_inline
+def gridded_linear_staged(
+    lane: Any, rng: np.ndarray, t: float, x: float, y: float, z: float, form: int = 0
+) -> tuple[float, float, float]:
+    """:func:`gridded_linear_kernel` in the staged form (as :func:`gridded_hold_staged`)."""
+    data, s, r, k = lane
+    a = data[0]
+    if form == 1:
+        _stage(a, data[1], s, r, k, t, x, y, z, True)
+        return 0.0, 0.0, 0.0
+    if form == 2:
+        return (1.0 if _ok(a, s, r, k, t, x, y, z) else 0.0), 0.0, 0.0
+    gx, fx, gy, fy, fz, ft = _weights(a, s, r, k, t, x, y, z)
+    gt = 1.0 - ft
+    u0, v0, w0 = _blend(s, r + _W_C, k, gx, fx, gy, fy)
+    u1, v1, w1 = _blend(s, r + _W_C + 24, k, gx, fx, gy, fy)
+    u2, v2, w2 = _blend(s, r + _W_C + 12, k, gx, fx, gy, fy)
+    u3, v3, w3 = _blend(s, r + _W_C + 36, k, gx, fx, gy, fy)
+    lu, lv, lw = gt * u0 + ft * u1, gt * v0 + ft * v1, gt * w0 + ft * w1  # lower level
+    hu, hv, hw = gt * u2 + ft * u3, gt * v2 + ft * v3, gt * w2 + ft * w3  # upper level
+    gz = 1.0 - fz
+    return gz * lu + fz * hu, gz * lv + fz * hv, gz * lw + fz * hw
+
+
+#: The staged form of each time rule (the batch kernel's staged mode).
+STAGED_KERNELS: dict[str, Callable[..., tuple[float, float, float]]] = {
+    "hold": gridded_hold_staged,
+    "linear": gridded_linear_staged,
+}
 
 
 @njit

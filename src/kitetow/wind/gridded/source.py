@@ -31,11 +31,14 @@ from kitetow.wind.gridded.layout import (
 )
 from kitetow.wind.gridded.samplers import (
     KERNELS,
+    STAGED_KERNELS,
+    STAGED_ROWS,
     BelowFirstLevel,
     SamplingKeywords,
     SamplingOptions,
     TimeInterpolation,
     sample_points,
+    z_row_starts,
 )
 
 if TYPE_CHECKING:  # xarray is imported lazily (it costs about 0.5 s)
@@ -164,7 +167,10 @@ class GriddedWind(WindSource):
             self._blob.size, padded.shape, zt, o_lut, x0=x0, dx=dx, y0=y0, dy=dy,
             dt_frame=dt_frame, amplification=options.amplification, where=where,
         )  # fmt: skip
-        self._data: tuple[Any, ...] = (self._blob,)
+        # the sampler's data: the blob and, for a table of levels, where each of its rows
+        # starts (the staged sampler's z intervals; one -inf for uniform levels)
+        starts = z_row_starts(self._blob) if not zt.uniform else np.full(1, -np.inf)
+        self._data: tuple[Any, ...] = (self._blob, starts)
         self._dx, self._dy, self._dt = float(dx), float(dy), float(dt_frame)
         self._x0, self._y0 = float(x0), float(y0)
         self.options = options.normalised()
@@ -201,6 +207,13 @@ class GriddedWind(WindSource):
     @property
     def kernel(self) -> Callable[..., tuple[float, float, float]]:
         return KERNELS[self.time_interpolation]
+
+    staged_rows = STAGED_ROWS
+
+    @property
+    def staged(self) -> Callable[..., tuple[float, float, float]] | None:
+        """The staged form of :attr:`kernel` (the cell's corners cached per lane)."""
+        return STAGED_KERNELS[self.time_interpolation]
 
     @property
     def data(self) -> tuple[Any, ...]:
