@@ -81,8 +81,8 @@ _PACKAGE_DIR = Path(__file__).resolve().parent
 def prune_cache(keep: Path, older_than_s: float = _STALE_AFTER_S) -> list[Path]:
     """Remove the cache directories beside ``keep`` not used for ``older_than_s``; the removed.
 
-    Called when a new source digest creates its cache directory (once per edit or version,
-    never on an ordinary import) and by ``kitetow cache clean``.
+    Called once per cache directory, when the first kernel of a new source digest is saved
+    (:func:`prepare_cache_dir`; never on import), and by ``kitetow cache clean``.
     """
     removed: list[Path] = []
     now = time.time()
@@ -122,6 +122,17 @@ def _package_locator() -> type | None:
             rel = Path(py_file).resolve().relative_to(_PACKAGE_DIR)
             root = numba.config.CACHE_DIR  # type: ignore[attr-defined]
             self._cache_path = os.path.join(root, "kitetow", *rel.parent.parts)
+            self._defined = False
+
+        def ensure_cache_path(self) -> None:
+            # numba calls this when the kernel is defined (the folder must be writable, else
+            # numba falls back to __pycache__) and again before it saves a compiled kernel.
+            super().ensure_cache_path()
+            if self._defined:
+                prepare_cache_dir()  # a kernel was compiled
+            else:
+                _mark_in_use()
+            self._defined = True
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
@@ -139,17 +150,56 @@ def _package_locator() -> type | None:
 def _configure_cache() -> None:
     """Point numba's cache at :func:`cache_dir` (for every cached kernel of the process, the
     user's own too, so that a kernel calling kitetow's is keyed by kitetow's source) and file
-    the package's kernels by their path inside the package. A new digest directory prunes the
-    stale ones (:func:`prune_cache`)."""
-    with contextlib.suppress(OSError):  # unwritable home: numba falls back to __pycache__
-        d = cache_dir()
-        new = not d.exists()
+    the package's kernels by their path inside the package.
+
+    Runs on import and only sets numba's configuration: nothing is written or removed. The
+    directory itself is made by numba when the first kernel is defined (as its own
+    ``__pycache__`` folders are), and :func:`prepare_cache_dir` runs when the first kernel
+    is compiled."""
+    numba.config.CACHE_DIR = str(cache_dir())  # type: ignore[attr-defined]
+    _package_locator()
+
+
+#: Name of the marker file in a cache directory whose stale siblings were pruned.
+_PRUNED_MARKER = ".pruned"
+_prepared: list[Path] = []
+_in_use: list[bool] = []
+
+
+def _mark_in_use() -> None:
+    """Refresh the time stamp of the cache directory, once per process (when numba makes the
+    folder of the first kernel defined), so that :func:`prune_cache` of another source keeps
+    it while it is used."""
+    if not _in_use:
+        _in_use.append(True)
+        with contextlib.suppress(OSError):
+            Path(numba.config.CACHE_DIR).touch()  # type: ignore[attr-defined]
+
+
+def prepare_cache_dir() -> Path | None:
+    """Mark the cache directory in use (its time stamp) and, the first time a kernel of this
+    source is compiled, remove the stale directories beside it (:func:`prune_cache`).
+
+    Called before the first kernel of the process is saved to the cache (never on import);
+    later calls do nothing. Returns the directory, or None when numba's cache is elsewhere
+    (``__pycache__``) or the directory cannot be written."""
+    if _prepared:
+        return _prepared[0]
+    root = getattr(numba.config, "CACHE_DIR", "")
+    if not root:
+        return None
+    d = Path(root)
+    try:
         d.mkdir(parents=True, exist_ok=True)
         d.touch()
-        numba.config.CACHE_DIR = str(d)  # type: ignore[attr-defined]
-        _package_locator()
-        if new:
+        marker = d / _PRUNED_MARKER
+        if not marker.exists():
             prune_cache(d)
+            marker.touch()
+    except OSError:  # unwritable: numba reports or falls back on its own
+        return None
+    _prepared.append(d)
+    return d
 
 
 _configure_cache()
