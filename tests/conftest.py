@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,25 @@ from kitetow.physics.integrators import get_integrator
 from kitetow.wind import ConstantWind
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def cli_killed_after_metrics(part: int) -> list[str]:
+    """The command line of a ``kitetow`` process (its arguments follow) that SIGKILLs itself
+    right after a training run wrote its metrics part ``part``: the crash-consistency tests
+    patch the writer of the run directory in that process only."""
+    code = (
+        "import os, signal\n"
+        "import kitetow.runs as training\n"
+        "write = training._write_part\n"
+        "def killing(run_dir, index, metrics):\n"
+        "    write(run_dir, index, metrics)\n"
+        f"    if index == {int(part)}:\n"
+        "        os.kill(os.getpid(), signal.SIGKILL)\n"
+        "training._write_part = killing\n"
+        "from kitetow.cli import main\n"
+        "main()\n"
+    )
+    return [sys.executable, "-c", code]
 
 
 def config_with(**sections: dict[str, Any]) -> Config:

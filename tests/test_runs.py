@@ -17,13 +17,13 @@ import pytest
 from kitetow.config import Config, dump_config, load_config
 from kitetow.rl.trainer import Trainer
 from kitetow.runs import (
-    FAULT_ENV,
     RunError,
     create_run,
     load_metrics,
     load_q_table,
     train_run,
 )
+from tests.conftest import cli_killed_after_metrics
 
 
 def _config() -> Config:
@@ -115,9 +115,9 @@ def test_resume_after_sigkill_gives_the_same_q_table(tmp_path: Path, reference: 
     dump_config(tr.config, cfg_file)
     run = tmp_path / "run"
     cli = [sys.executable, "-c", "from kitetow.cli import main; main()", "train"]
-    env = {**os.environ, FAULT_ENV: "kill_after_metrics:2"}
-    p1 = subprocess.run([*cli, "--config", str(cfg_file), "--out", str(run), "--no-progress"],
-                        env=env, capture_output=True, text=True, timeout=900)  # fmt: skip
+    killed = [*cli_killed_after_metrics(2), "train"]
+    p1 = subprocess.run([*killed, "--config", str(cfg_file), "--out", str(run), "--no-progress"],
+                        capture_output=True, text=True, timeout=900)  # fmt: skip
     assert p1.returncode == -signal.SIGKILL, p1.stderr
     parts = sorted(p.name for p in (run / "metrics").glob("part_*.npz"))
     assert parts == ["part_00000.npz", "part_00001.npz", "part_00002.npz"]  # part 2 is orphaned

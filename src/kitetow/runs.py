@@ -64,10 +64,6 @@ CHECKPOINT_FILE = "checkpoint.npz"
 METRICS_DIR = "metrics"
 _PART_RE = re.compile(r"^part_(\d{5,})\.npz$")
 
-#: Set to ``"kill_after_metrics:N"`` or ``"kill_after_checkpoint:N"`` to SIGKILL the process
-#: right after metrics part N / checkpoint N is written (crash-consistency tests only).
-FAULT_ENV = "KITETOW_FAULT_INJECT"
-
 
 class RunError(RuntimeError):
     """A run directory is missing, incomplete or inconsistent. The message names the path."""
@@ -385,7 +381,7 @@ def load_run_config(run_dir: str | Path) -> Config:
     return load_config(path)
 
 
-# ----------------------------------------------------------------------------- signals, faults
+# ----------------------------------------------------------------------------- signals
 class StopFlag:
     """Set by SIGINT/SIGTERM (``signum``, ``stop``); a training loop checks it between chunks."""
 
@@ -418,12 +414,6 @@ def threading_is_main() -> bool:
     import threading
 
     return threading.current_thread() is threading.main_thread()
-
-
-def _fault(kind: str, index: int) -> None:
-    spec = os.environ.get(FAULT_ENV, "")
-    if spec and spec == f"{kind}:{index}":
-        os.kill(os.getpid(), signal.SIGKILL)
 
 
 # ----------------------------------------------------------------------------- training
@@ -595,10 +585,8 @@ def train_run(
         nonlocal n_parts, buffer, buffered, t_ckpt
         if buffer:
             _write_part(run_dir, n_parts, concat_metrics(buffer))
-            _fault("kill_after_metrics", n_parts)
             n_parts += 1
         _save_checkpoint(run_dir, state, n_parts, wall_before + time.perf_counter() - t_start)
-        _fault("kill_after_checkpoint", n_parts - 1)
         buffer, buffered, t_ckpt = [], 0, time.perf_counter()
         write_status("running")
 

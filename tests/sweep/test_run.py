@@ -8,7 +8,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,8 +20,9 @@ from typer.testing import CliRunner
 from kitetow.analysis.sweep import EVAL_COLUMNS, TRAIN_COLUMNS, sweep_table, write_sweep_report
 from kitetow.cli import app
 from kitetow.rl.trainer import Trainer
-from kitetow.runs import FAULT_ENV, load_metrics, load_q_table
+from kitetow.runs import load_metrics, load_q_table
 from kitetow.sweep import load_sweep, read_manifest, run_sweep
+from tests.conftest import cli_killed_after_metrics
 from tests.sweep.conftest import TINY, write_sweep
 
 GRID = {"axes": {"seed": [0, 1], "wind": ["constant"]}}
@@ -182,10 +182,9 @@ def test_killed_sweep_resumes_the_interrupted_trial(tmp_path: Path) -> None:
     ]
     path = write_sweep(tmp_path / "in", {"mode": "list", "trial": trials}, base=base)
     out = tmp_path / "out"
-    cli = [sys.executable, "-c", "from kitetow.cli import main; main()", "sweep", "run"]
-    env = {**os.environ, FAULT_ENV: "kill_after_metrics:2"}
+    cli = [*cli_killed_after_metrics(2), "sweep", "run"]
     p1 = subprocess.run([*cli, str(path), "--out", str(out), "--serial", "--no-progress"],
-                        env=env, capture_output=True, text=True, timeout=600)  # fmt: skip
+                        capture_output=True, text=True, timeout=600)  # fmt: skip
     assert p1.returncode == -signal.SIGKILL, p1.stderr
     assert "a: done" in p1.stderr
     b = out / "trials" / "b"
