@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kitetow._io import fsync_dir, open_npz, write_json
+from kitetow._progress import BAR, ELAPSED, REMAINING, Bars
 from kitetow.config import Config, dump_config, load_config, parse_config
 from kitetow.rl.episode import empty_metrics
 from kitetow.rl.trainer import Trainer, TrainerState, atomic_savez, concat_metrics
@@ -428,54 +429,37 @@ class TrainingProgress:
         self.enabled = enabled
         self.label = label
         self.window = window
-        self._bar: Any = None
-        self._task: Any = None
         self.total = total
         self.completed = completed
-        if enabled:
-            from rich.progress import (
-                BarColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self._bar = Progress(
-                TextColumn(f"[bold]{label}[/bold]"),
-                BarColumn(),
-                TextColumn("{task.percentage:>5.1f}%"),
-                TextColumn("ep {task.fields[episodes]}"),
-                TextColumn("{task.fields[rate]} dec/s"),
-                TextColumn("MA{task.fields[window]} dist {task.fields[ma]} m"),
-                TimeElapsedColumn(),
-                TextColumn("ETA"),
-                TimeRemainingColumn(),
-                refresh_per_second=2,
-            )
+        self._task: int | None = None
+        self._bar = Bars(
+            enabled, f"[bold]{label}[/bold]", BAR, "{task.percentage:>5.1f}%",
+            "ep {task.fields[episodes]}", "{task.fields[rate]} dec/s",
+            "MA{task.fields[window]} dist {task.fields[ma]} m", ELAPSED, "ETA", REMAINING,
+            refresh_per_second=2,
+        )  # fmt: skip
 
     def __enter__(self) -> TrainingProgress:
-        if self._bar is not None:
-            self._bar.__enter__()
-            self._task = self._bar.add_task(
-                self.label, total=self.total, completed=self.completed, episodes=0, rate="-", ma="-",
-                window=self.window,
-            )  # fmt: skip
+        self._bar.start()
+        self._task = self._bar.add_task(
+            self.label, total=self.total, completed=self.completed, episodes=0, rate="-", ma="-",
+            window=self.window,
+        )  # fmt: skip
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._bar is not None:
-            self._bar.__exit__(*exc)
+        self._bar.stop()
 
     def update(self, decisions: int, episodes: int, rate: float, ma: float | None) -> None:
-        if self._bar is not None:
-            self._bar.update(
-                self._task,
-                completed=decisions,
-                episodes=episodes,
-                rate=f"{rate:.3g}",
-                ma="-" if ma is None else f"{ma:.0f}",
-            )
+        """Show ``decisions`` done, ``episodes``, the ``rate`` [decisions/s] and the moving
+        average ``ma`` of the distance [m] (None: not yet)."""
+        self._bar.update(
+            self._task,
+            completed=decisions,
+            episodes=episodes,
+            rate=f"{rate:.3g}",
+            ma="-" if ma is None else f"{ma:.0f}",
+        )
 
 
 def _save_checkpoint(run_dir: Path, state: TrainerState, n_parts: int, wall: float) -> None:

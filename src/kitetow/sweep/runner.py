@@ -37,6 +37,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, Literal
 
+from kitetow._progress import BAR, ELAPSED, REMAINING, Bars
 from kitetow.config import dump_config, parse_config
 from kitetow.runs import (
     CHECKPOINT_FILE,
@@ -204,41 +205,22 @@ class _Display:
         self.n = n
         self.done = 0
         self.failed = 0
-        self._bar: Any = None
-        self._task: Any = None
+        self._task: int | None = None
         self._lock = threading.Lock()
-        if enabled:
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self._bar = Progress(
-                TextColumn("[bold]sweep[/bold]"),
-                BarColumn(),
-                TextColumn("{task.percentage:>5.1f}%"),
-                TextColumn("trials {task.fields[trials]}"),
-                TimeElapsedColumn(),
-                TextColumn("ETA"),
-                TimeRemainingColumn(),
-                console=Console(stderr=True),
-                refresh_per_second=2,
-            )
-            self._total = total
+        self._bar = Bars(
+            enabled, "[bold]sweep[/bold]", BAR, "{task.percentage:>5.1f}%",
+            "trials {task.fields[trials]}", ELAPSED, "ETA", REMAINING,
+            stderr=True, refresh_per_second=2,
+        )  # fmt: skip
+        self._total = total
 
     def __enter__(self) -> _Display:
-        if self._bar is not None:
-            self._bar.__enter__()
-            self._task = self._bar.add_task("sweep", total=self._total, trials=self._trials())
+        self._bar.start()
+        self._task = self._bar.add_task("sweep", total=self._total, trials=self._trials())
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._bar is not None:
-            self._bar.__exit__(*exc)
+        self._bar.stop()
 
     def _trials(self) -> str:
         text = f"{self.done}/{self.n} done"
@@ -254,11 +236,10 @@ class _Display:
             self.update(None)
 
     def update(self, decisions: int | None) -> None:
-        if self._bar is not None:
-            if decisions is None:
-                self._bar.update(self._task, trials=self._trials())
-            else:
-                self._bar.update(self._task, completed=decisions, trials=self._trials())
+        if decisions is None:
+            self._bar.update(self._task, trials=self._trials())
+        else:
+            self._bar.update(self._task, completed=decisions, trials=self._trials())
 
 
 # ----------------------------------------------------------------------------- the sweep

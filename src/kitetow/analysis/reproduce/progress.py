@@ -10,6 +10,8 @@ from typing import Any
 
 from rich.markup import escape
 
+from kitetow._progress import BAR, COUNT, ELAPSED, Bars
+
 
 class Reporter:
     """Step messages and rich progress bars (or plain lines when ``progress`` is off)."""
@@ -38,18 +40,9 @@ class Reporter:
         if not self.progress:
             yield lambda _name: lambda _d, _t: None
             return
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-        )
-
-        with Progress(
-            TextColumn("[bold]evaluate {task.description}"), BarColumn(),
-            MofNCompleteColumn(), TextColumn("episodes"), TimeElapsedColumn(),
-        ) as bar:  # fmt: skip
+        with Bars(
+            True, "[bold]evaluate {task.description}", BAR, COUNT, "episodes", ELAPSED
+        ) as bar:
             tasks: dict[str, Any] = {}
 
             def factory(name: str) -> Callable[[int, int], None]:
