@@ -52,7 +52,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from kitetow import _plotting
 from kitetow._io import fsync_dir, open_npz, write_json
+from kitetow._plotting import moving_average as moving_average  # re-exported
 from kitetow._progress import BAR, ELAPSED, REMAINING, Bars
 from kitetow.config import Config, dump_config, load_config, parse_config
 from kitetow.rl.episode import empty_metrics
@@ -699,17 +701,6 @@ def greedy_evaluation(
     return out
 
 
-def moving_average(x: NDArray[Any], window: int) -> NDArray[np.float64]:
-    """Trailing mean over the last ``window`` values (fewer at the start) [same unit as x]."""
-    x = np.asarray(x, dtype=np.float64)
-    if x.size == 0:
-        return x
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    idx = np.arange(1, x.size + 1)
-    lo = np.maximum(idx - window, 0)
-    return (c[idx] - c[lo]) / (idx - lo)
-
-
 def learning_curve_figure(
     run_dir: str | Path,
     path: str | Path,
@@ -717,39 +708,22 @@ def learning_curve_figure(
     title: str | None = None,
     max_dots: int = 20_000,
 ) -> Path:
-    """PNG of the per-episode distance (dots) and its ``window``-episode moving average.
+    """PNG of the run's learning curve (:func:`kitetow.analysis.figures.learning_curve_figure`,
+    crash episodes in red) at ``path``.
 
     ``window`` defaults to ``train.moving_average_episodes`` (500, as the paper's Fig. 3);
     at most ``max_dots`` dots are drawn (evenly thinned) to keep the file small.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     run_dir = Path(run_dir)
     cfg = load_run_config(run_dir)
     w = cfg.train.moving_average_episodes if window is None else window
     m = load_metrics(run_dir)
-    d = m["distance"] / 1000.0
-    ep = np.arange(d.size)
-    step = max(1, d.size // max_dots)
-    fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=110)
-    crashed = m["crashed"][::step] == 1
-    ax.plot(ep[::step][~crashed], d[::step][~crashed], ".", ms=1.5, color="0.6", label="episode")
-    ax.plot(ep[::step][crashed], d[::step][crashed], ".", ms=1.5, color="tab:red", alpha=0.5,
-            label="episode (crash)")  # fmt: skip
-    ax.plot(ep, moving_average(d, w), color="tab:blue", lw=1.6, label=f"{w}-episode mean")
-    ax.set_xlabel("episode")
-    ax.set_ylabel(f"distance per {cfg.episode.duration:g} s episode [km]")
-    ax.set_title(
-        title or f"{cfg.wind.kind} wind, budget {cfg.train.budget_decisions:.3g} decisions"
-    )
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8, markerscale=4)
-    fig.tight_layout()
+    fig = _plotting.learning_curve_figure(
+        m["distance"], w, crashed=m["crashed"], episode_duration=cfg.episode.duration,
+        title=title or f"{cfg.wind.kind} wind, budget {cfg.train.budget_decisions:.3g} decisions",
+        max_dots=max_dots,
+    )  # fmt: skip
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
+    fig.savefig(out, dpi=110)
     return out

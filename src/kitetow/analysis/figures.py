@@ -2,7 +2,8 @@
 data (arrays, datasets, tables) and returns a :class:`matplotlib.figure.Figure`; nothing is shown
 (no pyplot state), so every function renders headless. Angles are plotted in degrees.
 
-* :func:`learning_curve_figure`: per-episode distance (dots) and its moving average (Fig. 2a);
+* :func:`learning_curve_figure`: per-episode distance (dots) and its moving average (Fig. 2a;
+  drawn by :mod:`kitetow._plotting`, which the run directories share);
 * :func:`grouped_learning_curves_figure`: the learning curves of a sweep grouped by one axis,
   median and min-max band over the runs of each group;
 * :func:`flight_figure`: 3-D path of kite and vehicle in a time window (the helix), top view
@@ -34,6 +35,7 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
+from kitetow._plotting import learning_curve_figure, moving_average
 from kitetow.constants import DEG
 
 _POLICY_COLOURS = {
@@ -43,59 +45,6 @@ _POLICY_COLOURS = {
     "random": "0.5",
     "fixed": "C3",
 }
-
-
-def moving_average(x: ArrayLike, window: int) -> NDArray[np.float64]:
-    """Trailing moving average; the first ``window - 1`` values average what exists so far."""
-    a = np.asarray(x, dtype=np.float64)
-    if a.size == 0:
-        return a
-    w = max(1, int(window))
-    c = np.cumsum(np.insert(a, 0, 0.0))
-    n = np.arange(1, a.size + 1)
-    lo = np.maximum(n - w, 0)
-    return (c[n] - c[lo]) / (n - lo)
-
-
-# ----------------------------------------------------------------------------- Fig. 2a
-def learning_curve_figure(
-    distance: ArrayLike,
-    window: int = 500,
-    *,
-    episode_duration: float | None = None,
-    paper_plateau: float | None = None,
-    title: str | None = None,
-) -> Figure:
-    """Distance along x per training episode (dots) and its ``window``-episode moving average.
-
-    Parameters
-    ----------
-    distance
-        Final x_v - x0 of each training episode, in episode order [m].
-    window
-        Moving-average window [episodes] (paper: 500).
-    episode_duration
-        Training episode length [s], for the label.
-    paper_plateau
-        The paper's plateau [m] (4650 m per 350 s), drawn as a dashed line if given.
-    """
-    d = np.asarray(distance, dtype=np.float64)
-    fig = Figure(figsize=(8, 4.2), layout="constrained")
-    ax = fig.add_subplot()
-    ep = np.arange(1, d.size + 1)
-    stride = max(1, d.size // 20000)  # keep the file small for long runs
-    ax.plot(ep[::stride], d[::stride], ".", ms=1.5, color="C0", alpha=0.35, label="episode")
-    ax.plot(ep, moving_average(d, window), color="C3", lw=1.8, label=f"moving average ({window})")
-    if paper_plateau is not None:
-        ax.axhline(paper_plateau, color="k", ls="--", lw=1, label="paper plateau (Couette flow)")
-    lab = "distance along x per episode [m]"
-    if episode_duration is not None:
-        lab = f"distance along x per {episode_duration:g} s episode [m]"
-    ax.set(xlabel="training episode", ylabel=lab)
-    ax.set_xlim(0, max(d.size, 1))
-    ax.legend(loc="lower right")
-    ax.set_title(title or "learning curve")
-    return fig
 
 
 def grouped_learning_curves_figure(
