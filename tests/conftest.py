@@ -25,7 +25,7 @@ def cli_killed_after_metrics(part: int) -> list[str]:
     patch the writer of the run directory in that process only."""
     code = (
         "import os, signal\n"
-        "import kitetow.runs as training\n"
+        "import kitetow.runs.training as training\n"
         "write = training._write_part\n"
         "def killing(run_dir, index, metrics):\n"
         "    write(run_dir, index, metrics)\n"

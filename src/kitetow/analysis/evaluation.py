@@ -44,6 +44,15 @@ import xarray as xr
 from numpy.typing import NDArray
 
 from kitetow._io import open_npz
+from kitetow._run_files import (
+    DISTILLED_CSV,
+    DISTILLED_TOML,
+    EVAL_DIR,
+    SELECTED_Q,
+    SELECTION_JSON,
+    SNAPSHOT_DIR,
+    SUMMARY_FILE,
+)
 from kitetow.config import Config
 from kitetow.constants import DEG
 from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep, load_deep_policy
@@ -68,12 +77,6 @@ from kitetow.rl.spaces import ObservationSpace
 from kitetow.rl.trainer import Trainer, TrainerState, config_hash
 from kitetow.runs import load_q_table, load_run_config
 
-EVAL_DIR = "eval"
-DISTILLED_TOML = "distilled.toml"
-DISTILLED_CSV = "distilled.csv"
-SNAPSHOT_DIR = "snapshots"
-SELECTED_Q = "q_selected.npz"
-SELECTION_JSON = "selection.json"
 #: Named policies :func:`build_policy` understands (anything else is a file).
 POLICY_NAMES: tuple[str, ...] = ("learned", "distilled", "mixed", "random", "fixed")
 #: Decisions before this time are the transient; the visit map and the fit use t >= it [s].
@@ -444,7 +447,7 @@ def evaluate_policy(
 
 def write_summary(run_dir: str | Path, summaries: dict[str, dict[str, Any]]) -> Path:
     """Merge per-policy summaries into ``eval/summary.json``."""
-    path = Path(run_dir) / EVAL_DIR / "summary.json"
+    path = Path(run_dir) / EVAL_DIR / SUMMARY_FILE
     old: dict[str, Any] = {}
     if path.exists():
         try:

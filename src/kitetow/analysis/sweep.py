@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from kitetow._run_files import EVAL_DIR, METRICS_DIR, SUMMARY_FILE
 from kitetow.analysis.figures import grouped_learning_curves_figure, save_figure
 from kitetow.analysis.report import figure, h1, h2, para, table, write_report
 from kitetow.runs import load_metrics, load_run_config
@@ -108,10 +109,10 @@ def sweep_table(sweep_dir: str | Path) -> tuple[list[str], list[dict[str, Any]]]
             row[k] = _cell(entry["values"].get(k))
         row["state"] = manifest.get("states", {}).get(name, {}).get("state")
         row["status"] = trial_status(run_dir).get("status")
-        summ = _read_json(run_dir / "summary.json")
+        summ = _read_json(run_dir / SUMMARY_FILE)
         for c in TRAIN_COLUMNS:
             row[c] = summ.get(c)
-        ev = _read_json(run_dir / "eval" / "summary.json").get("learned")
+        ev = _read_json(run_dir / EVAL_DIR / SUMMARY_FILE).get("learned")
         if isinstance(ev, dict):
             any_eval = True
         for c in EVAL_COLUMNS:
@@ -163,7 +164,7 @@ def learning_curves(
     out = {}
     for name in names:
         run_dir = sweep_dir / TRIALS_DIR / name
-        if not (run_dir / "metrics").is_dir():
+        if not (run_dir / METRICS_DIR).is_dir():
             continue
         m = load_metrics(run_dir)
         if m["distance"].size:

@@ -47,6 +47,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kitetow._io import fsync_dir, write_json
+from kitetow._run_files import (
+    CHECKPOINT_DIR,
+    CHECKPOINT_JSON,
+    META_FILE,
+    MODEL_FILE,
+    SUMMARY_FILE,
+    part_name,
+)
 from kitetow.config import Config
 from kitetow.deeprl.algos import (
     OFF_POLICY,
@@ -75,9 +83,6 @@ from kitetow.runs import (
 )
 
 RUN_FORMAT = "kitetow-deeprl-run-1"
-CHECKPOINT_JSON = "checkpoint.json"
-CHECKPOINT_DIR = "checkpoints"
-MODEL_FILE = "model.zip"
 #: Per-episode metric columns: those of a SARSA run, then the wall time.
 WALL_TIME_COLUMN = ("wall_time", "wall-clock time of the run at the end of the episode [s]")
 
@@ -144,7 +149,7 @@ def create_deep_run(config: Config, out: Path, command: list[str] | None = None)
     deeprl_section(config)
     check_deep_run_dir(out, "run directory")
     create_run(config, out, command)
-    meta_path = out / "meta.json"
+    meta_path = out / META_FILE
     meta = json.loads(meta_path.read_text(encoding="utf-8"))
     meta["format"] = RUN_FORMAT
     for name in ("torch", "stable-baselines3", "gymnasium"):
@@ -393,7 +398,7 @@ def train_deep_run(
         nonlocal n_parts, ckpt
         part = elog.take()
         if part["distance"].size:
-            atomic_savez(run_dir / METRICS_DIR / f"part_{n_parts:05d}.npz", part)
+            atomic_savez(run_dir / METRICS_DIR / part_name(n_parts), part)
             n_parts += 1
         model_name = f"{CHECKPOINT_DIR}/model_{decisions:012d}.zip"
         _atomic(run_dir / model_name, lambda tmp: model.save(tmp))
@@ -475,6 +480,6 @@ def train_deep_run(
         "decisions_per_s": decisions / total_wall if total_wall > 0 else None,
         **final_metrics(metrics, window),
     }
-    write_json(run_dir / "summary.json", summary)
+    write_json(run_dir / SUMMARY_FILE, summary)
     write_status("complete", decisions)
     return RunResult(run_dir, "complete", episodes, decisions, total_wall)

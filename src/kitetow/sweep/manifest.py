@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from kitetow._io import write_json
+from kitetow._run_files import CONFIG_FILE
 from kitetow.config import Config, load_config
 from kitetow.sweep.spec import SweepError, SweepSpec, values_json
 
@@ -99,7 +100,7 @@ def check_against(spec: SweepSpec, manifest: dict[str, Any], sweep_dir: Path) ->
                 "starts a new sweep)"
             )
         if new[name].config_sha256 != entry["config_sha256"]:
-            stored = sweep_dir / TRIALS_DIR / name / "config.toml"
+            stored = sweep_dir / TRIALS_DIR / name / CONFIG_FILE
             detail = ""
             if stored.is_file():
                 try:

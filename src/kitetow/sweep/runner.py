@@ -38,6 +38,7 @@ from types import FrameType
 from typing import Any, Literal
 
 from kitetow._progress import BAR, ELAPSED, REMAINING, Bars
+from kitetow._run_files import SUMMARY_FILE
 from kitetow.config import dump_config, parse_config
 from kitetow.runs import (
     CHECKPOINT_FILE,
@@ -169,7 +170,7 @@ def run_trial(task: TrialTask) -> TrialOutcome:
             )
     resumed = (run_dir / CHECKPOINT_FILE).exists()
     status = trial_status(run_dir)
-    if status.get("status") == "complete" and (run_dir / "summary.json").is_file():
+    if status.get("status") == "complete" and (run_dir / SUMMARY_FILE).is_file():
         episodes, decisions = int(status["episodes"]), int(status["decisions"])
         wall = float(status.get("wall_time_s", 0.0))
     else:

@@ -25,6 +25,7 @@ from typing import Any, TypedDict
 import numpy as np
 import xarray as xr
 
+from kitetow._run_files import SUMMARY_FILE
 from kitetow.config import Config
 
 
@@ -98,7 +99,7 @@ def run_numbers(
     metrics = load_metrics(run_dir)
     window = cfg.train.moving_average_episodes
     d = metrics["distance"]
-    st_path = run_dir / "summary.json"
+    st_path = run_dir / SUMMARY_FILE
     train_summary = json.loads(st_path.read_text()) if st_path.exists() else {}
     tail = slice(-window, None)
     training: TrainingNumbers = {

@@ -17,6 +17,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Literal
 
+from kitetow._run_files import CHECKPOINT_FILE, CONFIG_FILE, STATUS_FILE
 from kitetow.analysis.reproduce.figures import make_figures
 from kitetow.analysis.reproduce.numbers import run_numbers, write_json
 from kitetow.analysis.reproduce.progress import Reporter
@@ -125,7 +126,7 @@ def reproduce(
     if flight_dt is not None and not (math.isfinite(flight_dt) and flight_dt > 0):
         raise ReproduceError(f"--flight-dt {flight_dt}: expected a finite number > 0 [s]")
     out = Path(out)
-    if not (out / "config.toml").is_file():  # not an earlier reproduction: new or empty
+    if not (out / CONFIG_FILE).is_file():  # not an earlier reproduction: new or empty
         check_output_dir(out, "--out", overwrite=overwrite)
     rep = Reporter(progress, log)
     t_start = time.perf_counter()
@@ -137,7 +138,7 @@ def reproduce(
 
         source = make_wind(cfg.wind)
     run_dir = out / "run"
-    cfg_path = out / "config.toml"
+    cfg_path = out / CONFIG_FILE
     if cfg_path.exists() and dump_config(load_config(cfg_path)) != dump_config(cfg):
         raise ReproduceError(
             f"{out}: holds a reproduction with other settings ({cfg_path}); use another --out"
@@ -174,11 +175,11 @@ def _train(
     that continues it) or resume it from its checkpoint; returns the run's status."""
     from kitetow.runs import create_run, train_run
 
-    status_path = run_dir / "status.json"
+    status_path = run_dir / STATUS_FILE
     if status_path.exists() and json.loads(status_path.read_text()).get("status") == "complete":
         return "complete"
-    resume = (run_dir / "checkpoint.npz").exists()
-    if not resume and not (run_dir / "config.toml").exists():
+    resume = (run_dir / CHECKPOINT_FILE).exists()
+    if not resume and not (run_dir / CONFIG_FILE).exists():
         create_run(cfg, run_dir, command=command)
     if progress:
         rep.say("loading the kernels (compiled on the first run after an install, ~30 s) ...")
