@@ -1,0 +1,365 @@
+"""The compiled pieces of a step and a reset, shared by :class:`~kitetow.env.KiteTowEnv`,
+the vector environment and the deep-RL evaluation: Box features, the controls of an action
+(a Discrete(9) grid move or a rate-limited Box command), the reward and observation of a
+decision, and the kernel stream of an episode start.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kitetow._jit import njit, njit_callee
+from kitetow._rng import STATE_SIZE
+from kitetow.env.spaces import (
+    AP_BOX,
+    AP_MAX_DALPHA,
+    AP_MAX_DPSI,
+    C_ALPHA,
+    C_PSI,
+    F_ALPHA,
+    F_BETA,
+    F_KITE_HEIGHT,
+    F_KITE_VX,
+    F_KITE_VY,
+    F_KITE_VZ,
+    F_KITE_X_REL,
+    F_KITE_Y_REL,
+    F_PSI,
+    F_VEHICLE_VX,
+    F_VEHICLE_VY,
+    V_ALPHA,
+    V_BETA,
+    V_DX,
+    V_DY,
+    V_KZ,
+    V_N_STEPS,
+    V_OBS,
+    V_PENALTY,
+    V_POWER,
+    V_PSI,
+    V_REWARD,
+    V_TIME,
+    V_VVX,
+    V_VVY,
+    V_VX,
+    V_VY,
+    V_WIND_T0,
+    V_X0,
+    V_Y0,
+)
+from kitetow.physics.decision import apply_action, integrate_interval
+from kitetow.physics.layout import (
+    CRASHED,
+    NONFINITE,
+    O_BETA,
+    O_DX,
+    O_DY,
+    O_KZ,
+    O_MEAN_POWER,
+    O_N_STEPS,
+    O_VVX,
+    O_VVY,
+    P_N_SUB,
+    S_IALPHA,
+    S_IPSI,
+    S_KVX,
+    S_KVY,
+    S_KVZ,
+    S_KX,
+    S_KY,
+    S_KZ,
+    S_SINBETA,
+    S_T,
+    S_VVX,
+    S_VVY,
+    S_VX,
+    S_VY,
+    S_WIND_T0,
+)
+from kitetow.rl.rewards import crash_penalty, decision_reward
+from kitetow.rl.spaces import observe_beta, observe_state
+
+
+@njit_callee
+def box_features(
+    s: np.ndarray,
+    beta: float,
+    ctrl: np.ndarray,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feat: np.ndarray,
+) -> None:
+    """Write the features ``codes`` (``F_*``) of state ``s`` into ``feat``, clipped to [low, high].
+
+    ``beta`` [rad] is the relative-wind angle of the last physics step; a non-finite value (only
+    possible when the episode ends as non-finite) is written as 0 clipped into the bounds.
+    ``ctrl`` holds the applied attack and bank angles (``C_ALPHA``, ``C_PSI``) [rad].
+    """
+    for j in range(codes.shape[0]):
+        c = codes[j]
+        if c == F_ALPHA:
+            v = ctrl[C_ALPHA]
+        elif c == F_PSI:
+            v = ctrl[C_PSI]
+        elif c == F_BETA:
+            v = beta
+        elif c == F_KITE_HEIGHT:
+            v = s[S_KZ]
+        elif c == F_KITE_X_REL:
+            v = s[S_KX] - s[S_VX]
+        elif c == F_KITE_Y_REL:
+            v = s[S_KY] - s[S_VY]
+        elif c == F_KITE_VX:
+            v = s[S_KVX]
+        elif c == F_KITE_VY:
+            v = s[S_KVY]
+        elif c == F_KITE_VZ:
+            v = s[S_KVZ]
+        elif c == F_VEHICLE_VX:
+            v = s[S_VVX]
+        elif c == F_VEHICLE_VY:
+            v = s[S_VVY]
+        else:
+            v = s[S_T]
+        if not np.isfinite(v):
+            v = 0.0
+        feat[j] = min(max(v, low[j]), high[j])
+
+
+@njit_callee
+def _rate_limited(target: float, current: float, lo: float, hi: float, max_step: float) -> float:
+    """``target`` clipped to [lo, hi], then to within ``max_step`` of ``current`` (the target
+    itself, unchanged, whenever it is within reach)."""
+    v = min(max(target, lo), hi)
+    if v - current > max_step:
+        v = current + max_step
+    elif current - v > max_step:
+        v = current - max_step
+    return v
+
+
+@njit_callee
+def _grid_interval(grid: np.ndarray, v: float) -> int:
+    """The largest j <= n - 2 with grid[j] <= v (0 for a grid of one value)."""
+    j = 0
+    while j < grid.shape[0] - 2 and grid[j + 1] <= v:
+        j += 1
+    return j
+
+
+@njit_callee
+def _nearest(grid: np.ndarray, v: float, j: int) -> int:
+    """The index of the grid value nearest to ``v`` among j and j + 1 (the lower on a tie)."""
+    if j + 1 < grid.shape[0] and grid[j + 1] - v < v - grid[j]:
+        return j + 1
+    return j
+
+
+@njit_callee
+def box_controls(
+    s: np.ndarray,
+    ctrl: np.ndarray,
+    alpha_cmd: float,
+    psi_cmd: float,
+    ap: np.ndarray,
+    alpha_tab: np.ndarray,
+    cl_tab: np.ndarray,
+    cd_tab: np.ndarray,
+    psi_tab: np.ndarray,
+) -> tuple[float, float, float]:
+    """The controls (cl, cd, psi) of a continuous command; updates ``ctrl`` and the indices.
+
+    The targets ``alpha_cmd``, ``psi_cmd`` [rad] are clipped to the grids' ranges
+    [alpha_min, alpha_max] x [psi_min, psi_max], then to at most ``ap[AP_MAX_DALPHA]``,
+    ``ap[AP_MAX_DPSI]`` [rad] from the angles applied so far (``ctrl``), which they replace.
+    CL and CD are interpolated linearly in alpha between the table's points,
+    (1 - w) c_j + w c_(j+1), so a command on a grid value gives the table's value exactly;
+    the state's indices ``S_IALPHA``, ``S_IPSI`` become the nearest grid points (for the
+    discrete observation).
+    """
+    a = _rate_limited(alpha_cmd, ctrl[C_ALPHA], alpha_tab[0], alpha_tab[-1], ap[AP_MAX_DALPHA])
+    ps = _rate_limited(psi_cmd, ctrl[C_PSI], psi_tab[0], psi_tab[-1], ap[AP_MAX_DPSI])
+    ctrl[C_ALPHA] = a
+    ctrl[C_PSI] = ps
+    j = _grid_interval(alpha_tab, a)
+    if alpha_tab.shape[0] > 1:
+        w = (a - alpha_tab[j]) / (alpha_tab[j + 1] - alpha_tab[j])
+        w = min(max(w, 0.0), 1.0)
+        cl = (1.0 - w) * cl_tab[j] + w * cl_tab[j + 1]
+        cd = (1.0 - w) * cd_tab[j] + w * cd_tab[j + 1]
+    else:
+        cl = cl_tab[0]
+        cd = cd_tab[0]
+    s[S_IALPHA] = float(_nearest(alpha_tab, a, j))
+    s[S_IPSI] = float(_nearest(psi_tab, ps, _grid_interval(psi_tab, ps)))
+    return cl, cd, ps
+
+
+@njit_callee
+def set_controls(
+    s: np.ndarray,
+    ctrl: np.ndarray,
+    act: np.ndarray,
+    ap: np.ndarray,
+    alpha_tab: np.ndarray,
+    cl_tab: np.ndarray,
+    cd_tab: np.ndarray,
+    psi_tab: np.ndarray,
+) -> tuple[float, float, float]:
+    """Apply the action ``act`` (float64[2]) and return the interval's controls (cl, cd, psi).
+
+    Discrete (``ap[AP_BOX] == 0``): ``act[0]`` is the action index, applied by
+    :func:`~kitetow.physics.decision.apply_action` and the tables exactly as
+    :func:`~kitetow.physics.decision.run_decision` does. Box: ``act`` = (alpha, psi) targets
+    [rad], through :func:`box_controls`. ``ctrl`` receives the applied angles either way.
+    """
+    if ap[AP_BOX] != 0.0:
+        return box_controls(s, ctrl, act[0], act[1], ap, alpha_tab, cl_tab, cd_tab, psi_tab)
+    apply_action(s, int(act[0]), cl_tab.shape[0], psi_tab.shape[0])
+    ia = int(s[S_IALPHA])
+    ip = int(s[S_IPSI])
+    ctrl[C_ALPHA] = alpha_tab[ia]
+    ctrl[C_PSI] = psi_tab[ip]
+    return cl_tab[ia], cd_tab[ia], psi_tab[ip]
+
+
+@njit_callee
+def step_result(
+    s: np.ndarray,
+    ctrl: np.ndarray,
+    out: np.ndarray,
+    status: int,
+    rp: np.ndarray,
+    edges: np.ndarray,
+    n_psi: int,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feat: np.ndarray,
+    res: np.ndarray,
+) -> None:
+    """Reward, penalty, observation and diagnostics of a decision that ended with ``status``.
+
+    :func:`~kitetow.rl.rewards.decision_reward`, :func:`~kitetow.rl.rewards.crash_penalty` (on
+    a crash or a non-finite state) and :func:`~kitetow.rl.spaces.observe_beta`, exactly as the
+    trainer's chunk kernel does; fills ``res`` (``V_*``) and, when ``codes`` is not empty, the
+    Box features ``feat``.
+    """
+    res[V_REWARD] = decision_reward(out, rp)
+    if status in (CRASHED, NONFINITE):
+        res[V_PENALTY] = crash_penalty(s[S_T], rp)
+    else:
+        res[V_PENALTY] = 0.0
+    res[V_OBS] = observe_beta(s, out[O_BETA], edges, n_psi)
+    if codes.shape[0] > 0:
+        box_features(s, out[O_BETA], ctrl, codes, low, high, feat)
+    res[V_TIME] = s[S_T]
+    res[V_VX] = s[S_VX]
+    res[V_VY] = s[S_VY]
+    res[V_DX] = out[O_DX]
+    res[V_DY] = out[O_DY]
+    res[V_VVX] = out[O_VVX]
+    res[V_VVY] = out[O_VVY]
+    res[V_KZ] = out[O_KZ]
+    res[V_BETA] = out[O_BETA]
+    res[V_POWER] = out[O_MEAN_POWER]
+    res[V_ALPHA] = ctrl[C_ALPHA]
+    res[V_PSI] = ctrl[C_PSI]
+    res[V_N_STEPS] = out[O_N_STEPS]
+    res[V_X0] = 0.0  # reset-only entries
+    res[V_Y0] = 0.0
+    res[V_WIND_T0] = 0.0
+
+
+@njit
+def reset_result(
+    s: np.ndarray,
+    ctrl: np.ndarray,
+    x0: float,
+    y0: float,
+    alpha_tab: np.ndarray,
+    psi_tab: np.ndarray,
+    edges: np.ndarray,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feat: np.ndarray,
+    res: np.ndarray,
+) -> None:
+    """Controls, observation and diagnostics of an episode just started in ``s`` at (x0, y0).
+
+    The applied angles ``ctrl`` become the grid values of the start indices; the observation is
+    :func:`~kitetow.rl.spaces.observe_state` (beta of the stored sin beta, 0 at rest).
+    """
+    ctrl[C_ALPHA] = alpha_tab[int(s[S_IALPHA])]
+    ctrl[C_PSI] = psi_tab[int(s[S_IPSI])]
+    res[:] = 0.0
+    res[V_OBS] = observe_state(s, edges, psi_tab.shape[0])
+    if codes.shape[0] > 0:
+        beta = np.arcsin(min(1.0, max(-1.0, s[S_SINBETA])))
+        box_features(s, beta, ctrl, codes, low, high, feat)
+    res[V_VX] = x0
+    res[V_VY] = y0
+    res[V_VVX] = s[S_VVX]
+    res[V_VVY] = s[S_VVY]
+    res[V_KZ] = s[S_KZ]
+    res[V_ALPHA] = ctrl[C_ALPHA]
+    res[V_PSI] = ctrl[C_PSI]
+    res[V_X0] = x0
+    res[V_Y0] = y0
+    res[V_WIND_T0] = s[S_WIND_T0]
+
+
+@njit
+def env_step(
+    s: np.ndarray,
+    ctrl: np.ndarray,
+    act: np.ndarray,
+    ap: np.ndarray,
+    p: np.ndarray,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    psi: np.ndarray,
+    alpha: np.ndarray,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    wrng: np.ndarray,
+    out: np.ndarray,
+    rp: np.ndarray,
+    edges: np.ndarray,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feat: np.ndarray,
+    res: np.ndarray,
+) -> int:
+    """One environment step: controls, decision, reward, penalty and observation in one call.
+
+    :func:`set_controls` (for a discrete action the same operations as
+    :func:`~kitetow.physics.decision.run_decision`), then
+    :func:`~kitetow.physics.decision.integrate_interval` for one decision interval
+    (``P_N_SUB`` physics steps) and :func:`step_result`. Returns the status code.
+    """
+    c_l, c_d, ps = set_controls(s, ctrl, act, ap, alpha, cl, cd, psi)
+    status = integrate_interval(s, p, c_l, c_d, ps, int(p[P_N_SUB]), step, wind, wdata, wrng, out)
+    step_result(s, ctrl, out, status, rp, edges, psi.shape[0], codes, low, high, feat, res)
+    return status
+
+
+def kernel_stream(generator: np.random.Generator) -> NDArray[np.uint64]:
+    """A fresh uint64[4] kernel stream (:mod:`kitetow._rng`) seeded from ``generator``.
+
+    Draws 128 bits of entropy from ``generator`` (the env's ``np_random``) and spawns one
+    xoshiro256** state from them with :func:`kitetow._rng.seed_states`.
+    """
+    entropy = generator.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
+    # = seed_states(SeedSequence(entropy), 1)[0]: its first spawned child, generated directly
+    words = np.random.SeedSequence(entropy, spawn_key=(0,)).generate_state(STATE_SIZE, np.uint64)
+    if not words.any():  # the all-zero state is the one fixed point of xoshiro
+        words[0] = np.uint64(0x9E3779B97F4A7C15)
+    return words.astype(np.uint64, copy=False)
