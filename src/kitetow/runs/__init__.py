@@ -32,21 +32,6 @@ signals, the progress bar) and ``results`` (the greedy evaluation and the learni
 from __future__ import annotations
 
 from kitetow._plotting import moving_average
-from kitetow.runs.directory import (
-    RunError,
-    check_config,
-    check_run_dir,
-    check_run_inputs,
-    create_run,
-    default_run_dir,
-    discard_unstarted_run,
-    git_revision,
-    load_metrics,
-    load_q_table,
-    load_run_config,
-    package_versions,
-    resume_hint,
-)
 from kitetow._run_files import (
     CHECKPOINT_DIR,
     CHECKPOINT_FILE,
@@ -69,6 +54,21 @@ from kitetow._run_files import (
     SUMMARY_FILE,
     VISITS_CSV,
     part_name,
+)
+from kitetow.runs.directory import (
+    RunError,
+    check_config,
+    check_run_dir,
+    check_run_inputs,
+    create_run,
+    default_run_dir,
+    discard_unstarted_run,
+    git_revision,
+    load_metrics,
+    load_q_table,
+    load_run_config,
+    package_versions,
+    resume_hint,
 )
 from kitetow.runs.outputs import (
     OutputError,

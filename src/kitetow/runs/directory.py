@@ -25,9 +25,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kitetow._io import fsync_dir, open_npz, write_json
-from kitetow.config import Config, dump_config, load_config, parse_config
-from kitetow.rl.episode import empty_metrics
-from kitetow.rl.trainer import Trainer, TrainerState, concat_metrics
 from kitetow._run_files import (
     CHECKPOINT_FILE,
     CONFIG_FILE,
@@ -36,6 +33,9 @@ from kitetow._run_files import (
     PART_RE,
     Q_TABLE_FILE,
 )
+from kitetow.config import Config, dump_config, load_config, parse_config
+from kitetow.rl.episode import empty_metrics
+from kitetow.rl.trainer import Trainer, TrainerState, concat_metrics
 from kitetow.runs.outputs import check_output_dir
 
 

@@ -11,10 +11,10 @@ import numpy as np
 
 from kitetow import _plotting
 from kitetow._io import write_json
-from kitetow.runs.directory import load_metrics, load_q_table, load_run_config
 from kitetow._run_files import (
     GREEDY_FILE,
 )
+from kitetow.runs.directory import load_metrics, load_q_table, load_run_config
 
 
 def greedy_evaluation(

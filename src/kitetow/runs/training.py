@@ -17,16 +17,6 @@ from numpy.typing import NDArray
 
 from kitetow._io import open_npz, write_json
 from kitetow._progress import BAR, ELAPSED, REMAINING, Bars
-from kitetow.rl.trainer import Trainer, TrainerState, atomic_savez, concat_metrics
-from kitetow.runs.directory import (
-    RunError,
-    _now,
-    _parts,
-    _reading,
-    load_metrics,
-    load_run_config,
-    resume_hint,
-)
 from kitetow._run_files import (
     CHECKPOINT_FILE,
     CONFIG_FILE,
@@ -37,6 +27,16 @@ from kitetow._run_files import (
     SUMMARY_FILE,
     VISITS_CSV,
     part_name,
+)
+from kitetow.rl.trainer import Trainer, TrainerState, atomic_savez, concat_metrics
+from kitetow.runs.directory import (
+    RunError,
+    _now,
+    _parts,
+    _reading,
+    load_metrics,
+    load_run_config,
+    resume_hint,
 )
 
 
