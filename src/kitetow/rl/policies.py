@@ -39,6 +39,9 @@ from kitetow.rl.evaluate import (
     EI_FALLBACK,
     EI_LEN,
     EI_NONFINITE,
+    POLICY_CONSTANT,
+    POLICY_GREEDY,
+    POLICY_RANDOM,
     TR_ALPHA,
     TR_BETA,
     TR_KZ,
@@ -53,10 +56,10 @@ from kitetow.rl.evaluate import (
 from kitetow.rl.spaces import ObservationSpace
 from kitetow.rl.trainer import prefer_passive_wait
 
-POLICY_GREEDY = 0
-POLICY_RANDOM = 1
-POLICY_FIXED = 2
-#: Registered policies: name -> code.
+#: The ``fixed`` policy is the evaluator's ``constant`` kind.
+POLICY_FIXED = POLICY_CONSTANT
+#: Registered policies: name -> code of the compiled episode loop (``POLICY_*`` of
+#: :mod:`kitetow.rl.evaluate`).
 POLICIES: dict[str, int] = {"greedy": POLICY_GREEDY, "random": POLICY_RANDOM, "fixed": POLICY_FIXED}
 
 #: Columns of the trajectory of the first episode (``record=True``), SI units: state after each
@@ -110,6 +113,9 @@ def rollout(
         Per-episode arrays ``return`` [m], ``distance`` [m] (final x_v - x0), ``x_final``,
         ``y_final`` [m], ``duration`` [s], ``mean_height`` [m], ``length`` [decisions],
         ``crashed``, ``nonfinite``, ``n_fallback`` [-].
+
+    Sets ``OMP_WAIT_POLICY=PASSIVE`` in the process environment unless it is set
+    (:func:`kitetow.rl.trainer.prefer_passive_wait`).
     """
     if policy not in POLICIES:
         raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
