@@ -1,0 +1,230 @@
+"""The compiled step of the vector environment: one call applies the N actions, integrates
+the N decisions (scalar kernel in parallel, or the SIMD batch kernel) and restarts the
+environments that must, with the kernels of :mod:`kitetow.env`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import prange
+
+from kitetow._jit import njit_callee, njit_parallel
+from kitetow.env import (
+    reset_result,
+    set_controls,
+    step_result,
+)
+from kitetow.physics.decision import (
+    BATCH_LANES,
+    integrate_interval,
+    integrate_interval_batch,
+)
+from kitetow.physics.layout import (
+    P_N_SUB,
+    RUNNING,
+)
+from kitetow.rl.episode import reset_env
+
+#: Environments from which the physics goes through the SIMD batch kernel (as in the trainer:
+#: one full chunk of lanes; below it the scalar kernel is as fast and uses every thread).
+BATCH_MIN_ENVS = BATCH_LANES
+
+# What the compiled step does with environment i (``modes[i]``).
+MODE_STEP = 0  # apply its action and integrate one decision
+MODE_RESET = 1  # start a new episode (the next-step autoreset), no decision
+MODE_IDLE = 2  # nothing (not used by the step; reserved for partial resets)
+
+
+# ----------------------------------------------------------------------------- kernels
+@njit_callee
+def _restart(
+    i: int,
+    env_s: np.ndarray,
+    ctrl: np.ndarray,
+    env_rng: np.ndarray,
+    next_rng: np.ndarray,
+    p: np.ndarray,
+    ic: np.ndarray,
+    alpha: np.ndarray,
+    psi: np.ndarray,
+    edges: np.ndarray,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feats: np.ndarray,
+    res: np.ndarray,
+) -> None:
+    """Start a new episode in environment ``i`` from its next kernel stream ``next_rng[i]``."""
+    for j in range(env_rng.shape[1]):  # element copies: no shape-check code to compile
+        env_rng[i, j] = next_rng[i, j]
+    s = env_s[i]
+    x0, y0 = reset_env(s, p, ic, env_rng[i], alpha.shape[0], psi.shape[0])
+    reset_result(s, ctrl[i], x0, y0, alpha, psi, edges, codes, low, high, feats[i], res[i])
+
+
+@njit_callee
+def _finish(
+    i: int,
+    same_step: bool,
+    env_s: np.ndarray,
+    ctrl: np.ndarray,
+    env_rng: np.ndarray,
+    next_rng: np.ndarray,
+    p: np.ndarray,
+    ic: np.ndarray,
+    alpha: np.ndarray,
+    psi: np.ndarray,
+    outs: np.ndarray,
+    status: np.ndarray,
+    rp: np.ndarray,
+    edges: np.ndarray,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feats: np.ndarray,
+    res: np.ndarray,
+    final_feats: np.ndarray,
+    final_res: np.ndarray,
+) -> None:
+    """Reward and observation of environment ``i`` after its decision; with ``same_step`` an
+    episode that ended keeps its last results in ``final_*`` and restarts at once."""
+    step_result(
+        env_s[i], ctrl[i], outs[i], status[i], rp, edges, psi.shape[0], codes, low, high,
+        feats[i], res[i],
+    )  # fmt: skip
+    if same_step and status[i] != RUNNING:
+        for j in range(feats.shape[1]):
+            final_feats[i, j] = feats[i, j]
+        for j in range(res.shape[1]):
+            final_res[i, j] = res[i, j]
+        _restart(i, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi, edges, codes, low, high,
+                 feats, res)  # fmt: skip
+
+
+@njit_parallel
+def vector_step(
+    env_s: np.ndarray,
+    ctrl: np.ndarray,
+    acts: np.ndarray,
+    modes: np.ndarray,
+    ap: np.ndarray,
+    p: np.ndarray,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    psi: np.ndarray,
+    alpha: np.ndarray,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    env_rng: np.ndarray,
+    next_rng: np.ndarray,
+    ic: np.ndarray,
+    prefetch: Any,
+    lane_step: Any,
+    outs: np.ndarray,
+    status: np.ndarray,
+    rp: np.ndarray,
+    edges: np.ndarray,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feats: np.ndarray,
+    res: np.ndarray,
+    same_step: bool,
+    final_feats: np.ndarray,
+    final_res: np.ndarray,
+) -> None:
+    """One step of every environment through the scalar decision kernel, in parallel.
+
+    Environment i: ``modes[i]`` = MODE_RESET starts a new episode (status RUNNING), MODE_STEP
+    applies ``acts[i]`` (float64[2], :func:`kitetow.env.set_controls`), integrates one decision
+    (:func:`~kitetow.physics.decision.integrate_interval`) and fills ``status[i]``, ``res[i]``
+    and ``feats[i]`` (:func:`kitetow.env.step_result`). ``prefetch``, ``lane_step`` are
+    unused (the signature of :func:`vector_step_batch`).
+    """
+    n_sub = int(p[P_N_SUB])
+    for i in prange(env_s.shape[0]):
+        if modes[i] == MODE_RESET:
+            _restart(i, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi, edges, codes, low,
+                     high, feats, res)  # fmt: skip
+            status[i] = RUNNING
+        elif modes[i] == MODE_STEP:
+            c_l, c_d, ps = set_controls(env_s[i], ctrl[i], acts[i], ap, alpha, cl, cd, psi)
+            status[i] = integrate_interval(
+                env_s[i], p, c_l, c_d, ps, n_sub, step, wind, wdata, env_rng[i], outs[i]
+            )
+            _finish(i, same_step, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi, outs,
+                    status, rp, edges, codes, low, high, feats, res, final_feats,
+                    final_res)  # fmt: skip
+
+
+@njit_parallel
+def vector_step_batch(
+    env_s: np.ndarray,
+    ctrl: np.ndarray,
+    acts: np.ndarray,
+    modes: np.ndarray,
+    ap: np.ndarray,
+    p: np.ndarray,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    psi: np.ndarray,
+    alpha: np.ndarray,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    env_rng: np.ndarray,
+    next_rng: np.ndarray,
+    ic: np.ndarray,
+    prefetch: Any,
+    lane_step: Any,
+    outs: np.ndarray,
+    status: np.ndarray,
+    rp: np.ndarray,
+    edges: np.ndarray,
+    codes: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    feats: np.ndarray,
+    res: np.ndarray,
+    same_step: bool,
+    final_feats: np.ndarray,
+    final_res: np.ndarray,
+) -> None:
+    """:func:`vector_step` through the SIMD batch kernel: fixed chunks of ``BATCH_LANES``
+    environments (fixed by N, not by the thread count), in parallel over the chunks, with the
+    wind hooks ``prefetch``, ``lane_step`` of :func:`~kitetow.physics.decision.batch_mode`."""
+    n_env = env_s.shape[0]
+    n_sub = int(p[P_N_SUB])
+    n_chunks = (n_env + BATCH_LANES - 1) // BATCH_LANES
+    for c in prange(n_chunks):
+        lo = c * BATCH_LANES
+        hi = min(n_env, lo + BATCH_LANES)
+        rows = np.empty(hi - lo, dtype=np.int64)
+        cls = np.empty(hi - lo)
+        cds = np.empty(hi - lo)
+        psis = np.empty(hi - lo)
+        m = 0
+        for i in range(lo, hi):
+            if modes[i] == MODE_RESET:
+                _restart(i, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi, edges, codes,
+                         low, high, feats, res)  # fmt: skip
+                status[i] = RUNNING
+            elif modes[i] == MODE_STEP:
+                c_l, c_d, ps = set_controls(env_s[i], ctrl[i], acts[i], ap, alpha, cl, cd, psi)
+                rows[m] = i
+                cls[m] = c_l
+                cds[m] = c_d
+                psis[m] = ps
+                m += 1
+        if m > 0:
+            integrate_interval_batch(
+                env_s, rows[:m], p, cls[:m], cds[:m], psis[:m], n_sub, step, wind, wdata,
+                env_rng, prefetch, lane_step, outs, status,
+            )  # fmt: skip
+            for k in range(m):
+                _finish(rows[k], same_step, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi,
+                        outs, status, rp, edges, codes, low, high, feats, res, final_feats,
+                        final_res)  # fmt: skip
