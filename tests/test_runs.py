@@ -19,6 +19,7 @@ from kitetow.rl.trainer import Trainer
 from kitetow.runs import (
     RunError,
     create_run,
+    learning_curve_figure,
     load_metrics,
     load_q_table,
     train_run,
@@ -131,6 +132,17 @@ def test_resume_after_sigkill_gives_the_same_q_table(tmp_path: Path, reference: 
     m = load_metrics(run)
     for k in ref_metrics:
         np.testing.assert_array_equal(m[k], ref_metrics[k], err_msg=k)
+
+
+def test_learning_curve_png_of_a_run(tmp_path: Path, reference: Any) -> None:
+    """The run's learning curve is a PNG of its metrics, written where it is asked for."""
+    tr, _, ref_metrics = reference
+    run = create_run(tr.config, tmp_path / "run")
+    train_run(run, progress=False, trainer=tr)
+    out = learning_curve_figure(run, tmp_path / "figs" / "curve.png", window=3)
+    assert out == tmp_path / "figs" / "curve.png"
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert ref_metrics["distance"].size > 3
 
 
 def test_messages_name_the_command_that_resumes(tmp_path: Path, reference: Any) -> None:

@@ -44,6 +44,18 @@ def test_learning_curve() -> None:
     assert _render(F.learning_curve_figure(d, 500, episode_duration=350, paper_plateau=4650)) > 0
 
 
+def test_learning_curve_marks_the_crashes() -> None:
+    """With ``crashed`` the crash episodes are their own dots; the moving average covers all."""
+    d = np.array([10.0, 20.0, 5.0, 30.0, 40.0])
+    crashed = np.array([0, 0, 1, 0, 1])
+    ax = F.learning_curve_figure(d, 2, crashed=crashed).axes[0]
+    ok, bad, mean = (line.get_ydata() for line in ax.get_lines()[:3])
+    np.testing.assert_array_equal(ok, [10.0, 20.0, 30.0])
+    np.testing.assert_array_equal(bad, [5.0, 40.0])
+    np.testing.assert_allclose(mean, F.moving_average(d, 2))
+    assert [t.get_text() for t in ax.get_legend().get_texts()][:2] == ["episode", "episode (crash)"]
+
+
 def test_flight_and_timeseries(tiny_eval: xr.Dataset) -> None:
     assert _render(F.flight_figure(tiny_eval.isel(episode=0), window=(2.0, 8.0))) > 0
     assert _render(F.flight_figure(tiny_eval.isel(episode=1))) > 0
