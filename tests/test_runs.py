@@ -17,13 +17,14 @@ import pytest
 from kitetow.config import Config, dump_config, load_config
 from kitetow.rl.trainer import Trainer
 from kitetow.runs import (
-    FAULT_ENV,
     RunError,
     create_run,
+    learning_curve_figure,
     load_metrics,
     load_q_table,
     train_run,
 )
+from tests.conftest import cli_killed_after_metrics
 
 
 def _config() -> Config:
@@ -115,9 +116,9 @@ def test_resume_after_sigkill_gives_the_same_q_table(tmp_path: Path, reference: 
     dump_config(tr.config, cfg_file)
     run = tmp_path / "run"
     cli = [sys.executable, "-c", "from kitetow.cli import main; main()", "train"]
-    env = {**os.environ, FAULT_ENV: "kill_after_metrics:2"}
-    p1 = subprocess.run([*cli, "--config", str(cfg_file), "--out", str(run), "--no-progress"],
-                        env=env, capture_output=True, text=True, timeout=900)  # fmt: skip
+    killed = [*cli_killed_after_metrics(2), "train"]
+    p1 = subprocess.run([*killed, "--config", str(cfg_file), "--out", str(run), "--no-progress"],
+                        capture_output=True, text=True, timeout=900)  # fmt: skip
     assert p1.returncode == -signal.SIGKILL, p1.stderr
     parts = sorted(p.name for p in (run / "metrics").glob("part_*.npz"))
     assert parts == ["part_00000.npz", "part_00001.npz", "part_00002.npz"]  # part 2 is orphaned
@@ -131,6 +132,17 @@ def test_resume_after_sigkill_gives_the_same_q_table(tmp_path: Path, reference: 
     m = load_metrics(run)
     for k in ref_metrics:
         np.testing.assert_array_equal(m[k], ref_metrics[k], err_msg=k)
+
+
+def test_learning_curve_png_of_a_run(tmp_path: Path, reference: Any) -> None:
+    """The run's learning curve is a PNG of its metrics, written where it is asked for."""
+    tr, _, ref_metrics = reference
+    run = create_run(tr.config, tmp_path / "run")
+    train_run(run, progress=False, trainer=tr)
+    out = learning_curve_figure(run, tmp_path / "figs" / "curve.png", window=3)
+    assert out == tmp_path / "figs" / "curve.png"
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert ref_metrics["distance"].size > 3
 
 
 def test_messages_name_the_command_that_resumes(tmp_path: Path, reference: Any) -> None:
