@@ -40,6 +40,7 @@ from kitetow.config.physics import (
     TetherConfig,
     VehicleConfig,
 )
+from kitetow.config.pump import PumpConfig
 from kitetow.config.rl import (
     EvaluateConfig,
     ObservationConfig,
@@ -78,6 +79,7 @@ __all__ = [
     "LogNoiseWindConfig",
     "LogWindConfig",
     "ObservationConfig",
+    "PumpConfig",
     "RewardConfig",
     "SarsaConfig",
     "SyntheticParams",
@@ -112,14 +114,17 @@ class Config(StrictModel):
     train: TrainConfig = TrainConfig()
     evaluate: EvaluateConfig = EvaluateConfig()
     deeprl: DeepRLConfig | None = None
+    pump: PumpConfig | None = None
 
     @model_serializer(mode="wrap")
     def _omit_absent_deeprl(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
-        """Leave ``deeprl`` out of the dump when it is not set: a tabular run's configuration
-        (file, hash, checkpoint compatibility) is the same as before the section existed."""
+        """Leave ``deeprl`` and ``pump`` out of the dump when they are not set: a tabular run's
+        configuration (file, hash, checkpoint compatibility) is the same as before the sections
+        existed."""
         data: dict[str, Any] = handler(self)
-        if data.get("deeprl", 0) is None:
-            del data["deeprl"]
+        for optional in ("deeprl", "pump"):
+            if data.get(optional, 0) is None:
+                del data[optional]
         return data
 
     @field_validator("wind")
@@ -141,6 +146,13 @@ class Config(StrictModel):
                 "{key} = {value}: not a whole number of physics steps (integrator.dt = {dt} s); "
                 "expected a multiple of integrator.dt",
                 {"key": "control.decision_interval", "value": interval, "dt": dt},
+            )
+        if self.pump is not None and self.pump.time_constant < dt:
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: below the physics step (integrator.dt = {dt} s); expected at "
+                "least integrator.dt",
+                {"key": "pump.time_constant", "value": self.pump.time_constant, "dt": dt},
             )
         for key, value, grid in (
             ("initial.alpha0_deg", self.initial.alpha0_deg, self.aero.alpha_deg),

@@ -11,14 +11,19 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from kitetow.config import Config, DeepRLConfig
+from kitetow.config import Config, DeepRLConfig, PumpConfig
 
 #: Sections that are absent unless a file has them, with the defaults of their keys.
-OPTIONAL_SECTIONS: dict[str, type[BaseModel]] = {"deeprl": DeepRLConfig}
+OPTIONAL_SECTIONS: dict[str, type[BaseModel]] = {"deeprl": DeepRLConfig, "pump": PumpConfig}
 OPTIONAL_NOTES: dict[str, str] = {
     "deeprl": (
         "Optional: present only in the configuration of a deep-RL run (`kitetow deeprl "
         "train`, see `docs/deeprl.md`); the defaults below apply to the keys it leaves out."
+    ),
+    "pump": (
+        "Optional: the pumping ground station (`kitetow/KitePump-v0`, see `docs/physics.md`,"
+        ' "Pumping ground station"); the defaults below apply when it is absent or leaves'
+        " keys out."
     ),
 }
 

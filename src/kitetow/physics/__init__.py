@@ -13,7 +13,7 @@ from kitetow.physics.decision import (
     rollout_fixed,
     run_decision,
 )
-from kitetow.physics.dynamics import accelerations, aero_force
+from kitetow.physics.dynamics import accelerations, aero_force, aerodynamic_force
 from kitetow.physics.integrators import INTEGRATORS, ORDER, STAGES, get_integrator, project
 from kitetow.physics.params import PhysicsArrays, pack
 
@@ -25,6 +25,7 @@ __all__ = [
     "PhysicsArrays",
     "accelerations",
     "aero_force",
+    "aerodynamic_force",
     "apply_action",
     "get_integrator",
     "integrate_interval",

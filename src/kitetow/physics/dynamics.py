@@ -35,8 +35,8 @@ from kitetow.physics.layout import (
 
 
 @njit_inline
-def aero_force(
-    p: np.ndarray,
+def aerodynamic_force(
+    q0: float,
     erx: float,
     ery: float,
     erz: float,
@@ -50,14 +50,16 @@ def aero_force(
 ) -> tuple[float, float, float, float]:
     """Aerodynamic force on the kite [N] and sin(beta) for relative velocity v_a [m/s].
 
-    ``e_r`` is the unit tether vector (vehicle to kite). Returns (F_x, F_y, F_z, sin beta).
-    When v_a is parallel to the tether the lift direction is undefined and only drag acts.
+    ``q0`` = rho A / 2 [kg/m]; ``e_r`` is the unit tether vector (tether root to kite).
+    Returns (F_x, F_y, F_z, sin beta). When v_a is parallel to the tether the lift direction
+    is undefined and only drag acts. The one aerodynamic model of kitetow: the towing
+    equations (:func:`aero_force`) and the pumping ground station
+    (:mod:`kitetow.physics.pump`) both call it.
     """
     va2 = vax * vax + vay * vay + vaz * vaz
     if va2 == 0.0:
         return 0.0, 0.0, 0.0, 0.0
     va = np.sqrt(va2)
-    q0 = p[P_HALF_RHO_A]
     qd = q0 * cd * va
     fx = -qd * vax
     fy = -qd * vay
@@ -79,6 +81,24 @@ def aero_force(
         fy += lift * (sva * c1y + cpsi * c2y)
         fz += lift * (sva * c1z + cpsi * c2z)
     return fx, fy, fz, vaz / va
+
+
+@njit_inline
+def aero_force(
+    p: np.ndarray,
+    erx: float,
+    ery: float,
+    erz: float,
+    vax: float,
+    vay: float,
+    vaz: float,
+    cl: float,
+    cd: float,
+    cpsi: float,
+    spsi: float,
+) -> tuple[float, float, float, float]:
+    """:func:`aerodynamic_force` with rho A / 2 from the towing parameter vector ``p``."""
+    return aerodynamic_force(p[P_HALF_RHO_A], erx, ery, erz, vax, vay, vaz, cl, cd, cpsi, spsi)
 
 
 @njit_inline
