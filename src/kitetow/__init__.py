@@ -2,7 +2,7 @@
 
 Reproduces and extends Orzan, Leone, Mazzolini, Oyero & Celani, "Optimizing Airborne Wind Energy
 with Reinforcement Learning". Importing the package registers the Gymnasium environment
-``kitetow/KiteTow-v0`` (the environment modules are imported only by ``gymnasium.make`` and, for
+``kitetow/KiteTow-v0`` and ``kitetow/KitePump-v0`` (the environment modules are imported only by ``gymnasium.make`` and, for
 the compiled vector environment, ``gymnasium.make_vec``).
 
 Layers (``docs/architecture.md``): config -> physics | wind -> rl -> env | runs -> analysis -> cli.
@@ -29,6 +29,8 @@ def _register_env() -> None:
             entry_point="kitetow.env:KiteTowEnv",
             vector_entry_point="kitetow.vector_env:KiteTowVectorEnv",
         )
+    if "kitetow/KitePump-v0" not in registry:
+        register(id="kitetow/KitePump-v0", entry_point="kitetow.pump_env:KitePumpEnv")
 
 
 _register_env()
