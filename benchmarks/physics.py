@@ -29,7 +29,7 @@ from kitetow._rng import integer, seed_states, uniform
 from kitetow.config import Config, parse_config
 from kitetow.physics import layout as L
 from kitetow.physics import pack, reset_state, run_decision
-from kitetow.physics.decision import BATCH_LANES, batch_wind, batch_wind_data, run_decision_batch
+from kitetow.physics.batch import BATCH_LANES, batch_wind, batch_wind_data, run_decision_batch
 from kitetow.physics.integrators import WIND_AT_START, get_integrator
 from kitetow.wind import ConstantWind, LogNoiseWind, WindSource
 

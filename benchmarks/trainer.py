@@ -48,7 +48,7 @@ from kitetow._jit import njit
 from kitetow._rng import integer, seed_states
 from kitetow.config import Config
 from kitetow.physics import get_integrator, pack, reset_state, run_decision
-from kitetow.physics.decision import BATCH_LANES
+from kitetow.physics.batch import BATCH_LANES
 from kitetow.physics.layout import N_OUT, N_STATE, RUNNING
 from kitetow.rl.trainer import Trainer
 from kitetow.wind import ConstantWind

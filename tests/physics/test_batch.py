@@ -8,7 +8,7 @@ import pytest
 from kitetow._rng import seed_states
 from kitetow.physics import layout as L
 from kitetow.physics import pack, reset_state, run_decision
-from kitetow.physics.decision import (
+from kitetow.physics.batch import (
     BATCH_FUSED,
     BATCH_LANES,
     BATCH_PREFETCHED,

@@ -198,7 +198,7 @@ def test_batch_mode_shares_one_table() -> None:
 def test_batch_physics_for_every_wind_and_thread_count(kind: str) -> None:
     """K = 16: every wind goes through the SIMD kernel with semi-implicit Euler (fused, staged
     or prefetched), RK4 only with a fused wind; 1 and 2 threads give bit-identical runs."""
-    from kitetow.physics.decision import BATCH_FUSED, BATCH_PREFETCHED, BATCH_STAGED
+    from kitetow.physics.batch import BATCH_FUSED, BATCH_PREFETCHED, BATCH_STAGED
     from kitetow.wind.gridded import GriddedWind
 
     wind = None

@@ -254,7 +254,7 @@ def fly_episodes(
         EnvSetup,
         reset_result,
     )
-    from kitetow.physics.decision import BATCH_FUSED
+    from kitetow.physics.batch import BATCH_FUSED
     from kitetow.vector_env import MODE_IDLE, MODE_STEP, vector_step
 
     setup = EnvSetup.build(

@@ -255,7 +255,7 @@ STAGES: dict[str, int] = {"semi_implicit_euler": 1, "rk4": 4}
 
 #: Whether the scheme samples the wind once per step, at the state the step starts from (then
 #: the batch kernel can sample any wind for all lanes before the step, see
-#: :func:`kitetow.physics.decision.batch_mode`).
+#: :func:`kitetow.physics.batch.batch_mode`).
 WIND_AT_START: dict[str, bool] = {"semi_implicit_euler": True, "rk4": False}
 
 

@@ -15,11 +15,11 @@ on where chunks start or end, nor on saving and loading the state in between.
    delayed SARSA update (:func:`kitetow.rl.sarsa.act_and_learn`);
 2. the physics of the K decisions, in parallel over the cores (numba ``prange``; each
    environment touches only its own state and its own random stream). When the SIMD kernel
-   takes the wind and the integrator (:func:`~kitetow.physics.decision.batch_mode`: every
+   takes the wind and the integrator (:func:`~kitetow.physics.batch.batch_mode`: every
    wind with semi-implicit Euler, arithmetic winds with any scheme) and K >= 16
    (:data:`BATCH_MIN_ENVS`) the environments go in
    fixed chunks of ``BATCH_LANES`` = 16 through
-   :func:`~kitetow.physics.decision.run_decision_batch` (same equations, several environments
+   :func:`~kitetow.physics.batch.run_decision_batch` (same equations, several environments
    per instruction; results equal the scalar kernel's to rounding), otherwise one at a time;
 3. for k = 0 .. K-1 in order: reward, observation, and at the end of an episode the terminal
    update, the metrics row and the reset of environment k.
@@ -53,14 +53,8 @@ from kitetow._io import fsync_dir, open_npz
 from kitetow._jit import njit, njit_callee, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
-from kitetow.physics.decision import (
-    BATCH_FUSED,
-    BATCH_LANES,
-    N_ACTIONS,
-    batch_wind,
-    run_decision,
-    run_decision_batch,
-)
+from kitetow.physics.batch import BATCH_FUSED, BATCH_LANES, batch_wind, run_decision_batch
+from kitetow.physics.decision import N_ACTIONS, run_decision
 from kitetow.physics.integrators import WIND_AT_START, get_integrator
 from kitetow.physics.layout import (
     CRASHED,
@@ -387,7 +381,7 @@ def _physics_round_batch(
 ) -> None:
     """:func:`_physics_round` through the SIMD batch kernel: chunks of ``BATCH_LANES``
     environments (fixed by K, not by the thread count), in parallel over the chunks, with the
-    wind hooks ``prefetch``, ``lane_step`` of :func:`~kitetow.physics.decision.batch_mode`
+    wind hooks ``prefetch``, ``lane_step`` of :func:`~kitetow.physics.batch.batch_mode`
     (the scalar rounds ignore them)."""
     n_env = env_s.shape[0]
     n_chunks = (n_env + BATCH_LANES - 1) // BATCH_LANES

@@ -7,8 +7,8 @@ parallel over the cores, and computes the N rewards and observations
 (:func:`kitetow.env.step_result`); the environments that must restart do so inside the same
 call (:func:`kitetow.rl.episode.reset_env`, :func:`kitetow.env.reset_result`). The physics
 goes through the SIMD batch kernel
-(:func:`~kitetow.physics.decision.integrate_interval_batch`, chunks of 16 environments) when
-:func:`~kitetow.physics.decision.batch_mode` accepts the wind and the integrator and
+(:func:`~kitetow.physics.batch.integrate_interval_batch`, chunks of 16 environments) when
+:func:`~kitetow.physics.batch.batch_mode` accepts the wind and the integrator and
 N >= :data:`~kitetow.rl.trainer.BATCH_MIN_ENVS`, else through the scalar
 :func:`~kitetow.physics.decision.integrate_interval`, one environment per iteration of a
 parallel loop. Each environment touches only its own row, so results do not depend on the

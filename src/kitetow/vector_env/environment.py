@@ -32,10 +32,7 @@ from kitetow.env import (
     kernel_stream,
     reset_result,
 )
-from kitetow.physics.decision import (
-    BATCH_FUSED,
-    batch_wind,
-)
+from kitetow.physics.batch import BATCH_FUSED, batch_wind
 from kitetow.physics.integrators import WIND_AT_START, get_integrator
 from kitetow.physics.layout import (
     CRASHED,
@@ -165,7 +162,7 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
             raise ValueError(
                 f"batch = True: the SIMD batch kernel does not take the wind "
                 f"{type(setup.wind).__name__} with the integrator "
-                f"{setup.config.integrator.scheme!r} (see physics.decision.batch_mode)"
+                f"{setup.config.integrator.scheme!r} (see physics.batch.batch_mode)"
             )
         use_batch = bw is not None and (
             bool(batch) if batch is not None else self.num_envs >= BATCH_MIN_ENVS
@@ -194,7 +191,7 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._started = False
         # the wind data as given (numba's parallel loop takes no tuples of floats, so not
-        # physics.decision.batch_wind_data; the trainer's batch rounds do the same)
+        # physics.batch.batch_wind_data; the trainer's batch rounds do the same)
         self._wdata = tuple(setup.wind.data)
         self._bind_kernels()
 

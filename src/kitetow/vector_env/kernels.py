@@ -16,11 +16,8 @@ from kitetow.env import (
     set_controls,
     step_result,
 )
-from kitetow.physics.decision import (
-    BATCH_LANES,
-    integrate_interval,
-    integrate_interval_batch,
-)
+from kitetow.physics.batch import BATCH_LANES, integrate_interval_batch
+from kitetow.physics.decision import integrate_interval
 from kitetow.physics.layout import (
     P_N_SUB,
     RUNNING,
@@ -195,7 +192,7 @@ def vector_step_batch(
 ) -> None:
     """:func:`vector_step` through the SIMD batch kernel: fixed chunks of ``BATCH_LANES``
     environments (fixed by N, not by the thread count), in parallel over the chunks, with the
-    wind hooks ``prefetch``, ``lane_step`` of :func:`~kitetow.physics.decision.batch_mode`."""
+    wind hooks ``prefetch``, ``lane_step`` of :func:`~kitetow.physics.batch.batch_mode`."""
     n_env = env_s.shape[0]
     n_sub = int(p[P_N_SUB])
     n_chunks = (n_env + BATCH_LANES - 1) // BATCH_LANES

@@ -34,7 +34,7 @@ class WindSource(ABC):
     kind: str = ""
     #: The sampler is deterministic arithmetic on its arguments and data (no random numbers,
     #: no gathers from tables), so the SIMD batch kernel can inline it into its vectorised step
-    #: (:func:`kitetow.physics.decision.batch_mode`); other winds are sampled for the lanes
+    #: (:func:`kitetow.physics.batch.batch_mode`); other winds are sampled for the lanes
     #: before each step.
     vectorisable: bool = False
     #: The sampler draws from the environment's random stream ``rng``.
@@ -52,7 +52,7 @@ class WindSource(ABC):
         ``zs`` (it returns zeros). ``staged((data, zs, b, k), rng, t, x, y, z)``, the
         *evaluation*: a sampler of the lane's rows, vectorisable arithmetic (no gathers from
         tables, no random numbers), equal to ``kernel`` at the point the stage saw
-        (:data:`kitetow.physics.decision.BATCH_STAGED`).
+        (:data:`kitetow.physics.batch.BATCH_STAGED`).
         """
         return None
 

@@ -253,7 +253,7 @@ def gridded_linear_kernel(
 
 
 # ------------------------------------------------------------------- staged (SIMD batch) form
-# The batch kernel's staged mode (kitetow.physics.decision.BATCH_STAGED) takes a sample apart:
+# The batch kernel's staged mode (kitetow.physics.batch.BATCH_STAGED) takes a sample apart:
 # * the *stage* (scalar, for one lane, only when the lane left its cell or frame): finds cell
 #   and frame with _cell/_frame above, copies the cell's corner values into the lane's rows of
 #   the kernel's scratch and writes, per axis, the affine map from the coordinate to the
