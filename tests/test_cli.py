@@ -55,7 +55,9 @@ def test_cache_info_and_clean(tmp_path: Path) -> None:
     r = run("info")
     assert r.returncode == 0, r.stderr
     assert str(cache / "numba") in r.stdout
-    here = next((cache / "numba").iterdir())
+    assert not (cache / "numba").exists()  # looking creates nothing
+    here = Path(r.stdout.split("kernel cache: ")[1].split()[0])
+    here.mkdir(parents=True)  # as the first compiled kernel does
     other = cache / "numba" / "py311-numba0.0-0123456789abcdef"
     (other / "kitetow").mkdir(parents=True)
     (other / "kitetow" / "k.nbi").write_bytes(b"x" * 1000)

@@ -28,7 +28,10 @@ def info_cmd() -> None:
     size, entries = _size(here) if here.exists() else (0, 0)
     console.print(f"kernel cache: {here}", soft_wrap=True, highlight=False)
     console.print(f"source digest {_jit.source_digest()}: {entries} kernels, {size / 1e6:.1f} MB")
-    others = [d for d in sorted(here.parent.iterdir()) if d.is_dir() and d != here]
+    parent = here.parent
+    others = (
+        [d for d in sorted(parent.iterdir()) if d.is_dir() and d != here] if parent.is_dir() else []
+    )
     for d in others:
         b, n = _size(d)
         console.print(f"  other version {d.name}: {n} kernels, {b / 1e6:.1f} MB", highlight=False)
