@@ -403,6 +403,27 @@ def test_from_config_and_make_wind(flow: Path) -> None:
     assert w.describe()["source"] == str(flow)
 
 
+def test_frozen_mean_is_the_mean_profile_everywhere(flow: Path) -> None:
+    """``frozen_mean``: at each level the mean over x, y and time of the flow, the same at
+    every point and time; between levels the flow's own interpolation of those means."""
+    full = make_wind(GriddedWindConfig(path=flow, amplification=1.1))
+    mean = make_wind(GriddedWindConfig(path=flow, amplification=1.1, frozen_mean=True))
+    assert isinstance(mean, GriddedWind)
+    assert mean.n_frames == 1
+    assert mean.period == pytest.approx(full.period)
+    assert mean.describe()["frozen_mean"]
+    assert not full.describe()["frozen_mean"]
+    profile = full.frames.astype(np.float64).mean(axis=(0, 2, 3))  # (nz, 3), held levels
+    rng = np.random.default_rng(4)
+    for k in (1, 3, len(full.z) - 1):
+        zk = float(full.z[k] - full.z_offset)
+        for _ in range(5):
+            t, x, y = rng.uniform(0.0, 50.0), rng.uniform(-100.0, 100.0), rng.uniform(-50.0, 50.0)
+            np.testing.assert_allclose(mean.velocity(t, x, y, zk), 1.1 * profile[k], rtol=1e-6)
+    z_mid = float(0.5 * (full.z[2] + full.z[3]) - full.z_offset)
+    assert np.all(np.isfinite(mean.velocity(0.0, 0.0, 0.0, z_mid)))
+
+
 def test_info_and_memory(flow: Path) -> None:
     d = info(flow, z_max=20.0)
     assert d["dims"] == {"time": NT, "z": NZ, "y": NY, "x": NX}

@@ -130,6 +130,14 @@ class GriddedWindConfig(StrictModel):
         """``z_max`` as the loader uses it [m] (see :func:`z_max_m`)."""
         return z_max_m(self.z_max)
 
+    frozen_mean: bool = Field(
+        False,
+        description=(
+            "replace the flow by its mean profile: at each level the average over x, y and "
+            "time, the same at every point and time (the flow's shear without its turbulence)"
+        ),
+    )
+
     below_first_level: Literal["wall", "clamp"] = Field(
         "wall",
         description=(
@@ -299,6 +307,13 @@ class SyntheticWindConfig(StrictModel):
     random_time_offset: bool = Field(
         False,
         description="start each episode at a flow time drawn in [0, series length) [s] (seeded)",
+    )
+    frozen_mean: bool = Field(
+        False,
+        description=(
+            "replace the flow by its mean profile: at each level the average over x, y and "
+            "time, the same at every point and time (the flow's shear without its turbulence)"
+        ),
     )
     z_max: ZMax = Field(
         Z_MAX_TETHER,

@@ -34,15 +34,15 @@ def _gridded_factory(cfg: Any) -> WindSource:
             f"wind.path = '{cfg.path}': {what}; expected a gridded wind file (netCDF-4, see "
             "docs/wind.md)"
         )
-    source: WindSource = gridded.GriddedWind.from_config(cfg)
-    return source
+    source = gridded.GriddedWind.from_config(cfg)
+    return source.mean_profile() if cfg.frozen_mean else source
 
 
 def _synthetic_factory(cfg: Any) -> WindSource:
     # Imported on first use: generation needs the optional hipersim package.
     synthetic = importlib.import_module("kitetow.wind.synthetic")
-    source: WindSource = synthetic.SyntheticWind.from_config(cfg)
-    return source
+    source = synthetic.SyntheticWind.from_config(cfg)
+    return source.mean_profile() if cfg.frozen_mean else source
 
 
 register_wind("gridded", _gridded_factory)

@@ -241,7 +241,28 @@ class GriddedWind(WindSource):
             "random_time_offset": self.random_time_offset,
             "z_offset": self.z_offset,
             "below_first_level": self.below_first_level,
+            "frozen_mean": bool(self.attrs.get("frozen_mean", 0)),
         }
+
+    def mean_profile(self) -> GriddedWind:
+        """The flow's mean profile as a source of its own: at each held level the average of
+        the frames over x, y and time, the same at every point and time (one frame).
+
+        The shear of the flow without its turbulence; the levels, the periods, the options
+        and the length of the series (:attr:`period`, for random time offsets) stay.
+        """
+        f = self.frames
+        nt, nz, ny, nx, _ = f.shape
+        mean = np.zeros((nz, 3))
+        for k in range(nt):  # frame by frame: no float64 copy of the whole series
+            mean += f[k].mean(axis=(1, 2), dtype=np.float64)
+        mean /= nt
+        one = np.broadcast_to(mean.astype(np.float32)[None, :, None, None, :], (1, nz, ny, nx, 3))
+        return GriddedWind(
+            one, self._z, x0=self._x0, dx=self._dx, y0=self._y0, dy=self._dy,
+            dt_frame=self.period, source=f"mean profile of {self.source}",
+            attrs={**self.attrs, "frozen_mean": 1}, **self.options._asdict(),
+        )  # fmt: skip
 
     def with_options(
         self,
