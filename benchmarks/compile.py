@@ -42,6 +42,7 @@ CASES: dict[str, tuple[str, str, str, int]] = {
     "train_sie_linear_k32": ("train", "semi_implicit_euler", "linear", 32),
     "train_sie_lognoise_k2": ("train", "semi_implicit_euler", "lognoise", 2),
     "train_sie_gridded_k2": ("train", "semi_implicit_euler", "gridded", 2),
+    "train_sie_gridded_k32": ("train", "semi_implicit_euler", "gridded", 32),
     "train_rk4_lognoise_k1": ("train", "rk4", "lognoise", 1),
     "evaluate_sie_constant": ("evaluate", "semi_implicit_euler", "constant", 1),
     "env_sie_constant": ("env", "semi_implicit_euler", "constant", 1),
