@@ -8,7 +8,14 @@ import pytest
 
 from kitetow.config import Config, ConfigError, dump_config, load_config, parse_config
 from kitetow.config._registry import INTEGRATOR_NAMES
-from kitetow.physics.integrators import INTEGRATORS
+from kitetow.physics.integrators import (
+    INTEGRATORS,
+    ORDER,
+    REGISTRY,
+    STAGES,
+    WIND_AT_START,
+    integrator,
+)
 
 
 def test_defaults_are_the_papers_faithful_set() -> None:
@@ -119,6 +126,23 @@ def test_degrees_only_in_fields_named_deg() -> None:
 
 def test_integrator_names_match_the_registry() -> None:
     assert set(INTEGRATOR_NAMES) == set(INTEGRATORS)
+
+
+def test_integrator_registry_entries() -> None:
+    """One entry per scheme; the dict views and the lookup agree with it."""
+    for name, entry in REGISTRY.items():
+        assert entry.name == name
+        assert integrator(name) is entry
+        assert INTEGRATORS[name] is entry.step
+        assert (ORDER[name], STAGES[name], WIND_AT_START[name]) == (
+            entry.order,
+            entry.stages,
+            entry.wind_at_start,
+        )
+    assert REGISTRY["semi_implicit_euler"].wind_at_start
+    assert not REGISTRY["rk4"].wind_at_start
+    with pytest.raises(ValueError, match="unknown integrator 'euler'; valid: semi_implicit_euler"):
+        integrator("euler")
 
 
 def test_parse_config_accepts_partial_dicts() -> None:

@@ -12,9 +12,11 @@ from kitetow.rl.sarsa import (
     ALGO_SARSA,
     ALGO_SARSA_LAMBDA,
     ALGORITHMS,
+    LEARNERS,
     TabularAgent,
     algorithm_code,
     init_q,
+    learner,
     trace_capacity,
 )
 from kitetow.rl.schedules import make_params
@@ -30,6 +32,13 @@ def test_registry() -> None:
     assert tuple(ALGORITHMS) == ALGORITHM_NAMES
     with pytest.raises(ValueError, match="valid: sarsa, expected_sarsa, sarsa_lambda, q_learning"):
         algorithm_code("ql")
+    for name, entry in LEARNERS.items():
+        assert learner(name) is entry
+        assert ALGORITHMS[name] == entry.code
+    assert LEARNERS["sarsa_lambda"].traces
+    assert not LEARNERS["sarsa"].traces
+    assert not LEARNERS["q_learning"].on_policy
+    assert LEARNERS["expected_sarsa"].on_policy
 
 
 def test_init_q_is_seeded_and_noisy() -> None:

@@ -14,7 +14,15 @@ from kitetow.physics.decision import (
     run_decision,
 )
 from kitetow.physics.dynamics import accelerations, aero_force, aerodynamic_force
-from kitetow.physics.integrators import INTEGRATORS, ORDER, STAGES, get_integrator, project
+from kitetow.physics.integrators import (
+    INTEGRATORS,
+    ORDER,
+    STAGES,
+    Integrator,
+    get_integrator,
+    integrator,
+    project,
+)
 from kitetow.physics.params import PhysicsArrays, pack
 
 __all__ = [
@@ -22,6 +30,7 @@ __all__ = [
     "N_ACTIONS",
     "ORDER",
     "STAGES",
+    "Integrator",
     "PhysicsArrays",
     "accelerations",
     "aero_force",
@@ -29,6 +38,7 @@ __all__ = [
     "apply_action",
     "get_integrator",
     "integrate_interval",
+    "integrator",
     "layout",
     "pack",
     "project",

@@ -26,6 +26,7 @@ See ``docs/physics.md`` for the accuracy per unit of cost of each scheme.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -241,27 +242,54 @@ def rk4(
     return project(p, y1, held, impulse_gain(p, y)), aux
 
 
-#: Registered integrators by configuration name.
-INTEGRATORS: dict[str, Callable[..., Any]] = {
-    "semi_implicit_euler": semi_implicit_euler,
-    "rk4": rk4,
-}
+@dataclass(frozen=True)
+class Integrator:
+    """One registered time integrator and what the kernels need to know about it.
 
-#: Formal order of accuracy of each scheme (checked by tests/physics/test_convergence.py).
-ORDER: dict[str, int] = {"semi_implicit_euler": 1, "rk4": 4}
+    Attributes:
+        name: the configuration name (``integrator.scheme``).
+        step: the compiled step ``step(p, y, t, cl, cd, cpsi, spsi, wind, wdata, wrng)``.
+        order: formal order of accuracy [-] (checked by tests/physics/test_convergence.py).
+        stages: evaluations of the wind and of :func:`accelerations` per step [-] (the cost
+            unit of docs/physics.md).
+        wind_at_start: True if the scheme samples the wind once per step, at the state the
+            step starts from (then the batch kernel can sample any wind for all lanes before
+            the step, see :func:`kitetow.physics.batch.batch_mode`).
+    """
 
-#: Evaluations of the wind and of :func:`accelerations` per step (the cost unit).
-STAGES: dict[str, int] = {"semi_implicit_euler": 1, "rk4": 4}
+    name: str
+    step: Callable[..., Any]
+    order: int
+    stages: int
+    wind_at_start: bool
 
-#: Whether the scheme samples the wind once per step, at the state the step starts from (then
-#: the batch kernel can sample any wind for all lanes before the step, see
-#: :func:`kitetow.physics.batch.batch_mode`).
-WIND_AT_START: dict[str, bool] = {"semi_implicit_euler": True, "rk4": False}
+
+#: The registry: configuration name -> :class:`Integrator`. Adding a scheme is one entry here
+#: (and its name in ``kitetow.config._registry.INTEGRATOR_NAMES``, which the tests compare).
+REGISTRY: dict[str, Integrator] = {
+    e.name: e
+    for e in (
+        Integrator("semi_implicit_euler", semi_implicit_euler, order=1, stages=1,
+                   wind_at_start=True),
+        Integrator("rk4", rk4, order=4, stages=4, wind_at_start=False),
+    )
+}  # fmt: skip
+
+#: Views of :data:`REGISTRY`: step function, order, stages, wind sampled at the start, by name.
+INTEGRATORS: dict[str, Callable[..., Any]] = {n: e.step for n, e in REGISTRY.items()}
+ORDER: dict[str, int] = {n: e.order for n, e in REGISTRY.items()}
+STAGES: dict[str, int] = {n: e.stages for n, e in REGISTRY.items()}
+WIND_AT_START: dict[str, bool] = {n: e.wind_at_start for n, e in REGISTRY.items()}
+
+
+def integrator(name: str) -> Integrator:
+    """The registry entry of ``name``; ``ValueError`` listing the valid names otherwise."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"unknown integrator {name!r}; valid: {', '.join(REGISTRY)}") from None
 
 
 def get_integrator(name: str) -> Callable[..., Any]:
     """The compiled step function registered as ``name``."""
-    try:
-        return INTEGRATORS[name]
-    except KeyError:
-        raise ValueError(f"unknown integrator {name!r}; valid: {', '.join(INTEGRATORS)}") from None
+    return integrator(name).step

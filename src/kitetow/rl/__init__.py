@@ -10,14 +10,16 @@
 
 from kitetow.rl.policies import POLICIES, greedy_rollout, rollout
 from kitetow.rl.rewards import REWARDS, get_reward
-from kitetow.rl.sarsa import ALGORITHMS, TabularAgent
+from kitetow.rl.sarsa import ALGORITHMS, LEARNERS, Learner, TabularAgent
 from kitetow.rl.spaces import ObservationSpace
 from kitetow.rl.trainer import Trainer, TrainerState, concat_metrics
 
 __all__ = [
     "ALGORITHMS",
+    "LEARNERS",
     "POLICIES",
     "REWARDS",
+    "Learner",
     "ObservationSpace",
     "TabularAgent",
     "Trainer",

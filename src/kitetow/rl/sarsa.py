@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -74,23 +75,61 @@ ALGO_SARSA = 0
 ALGO_EXPECTED_SARSA = 1
 ALGO_SARSA_LAMBDA = 2
 ALGO_Q_LEARNING = 3
-#: Registered learners: name -> code (the position in kitetow.config.rl.ALGORITHM_NAMES).
-ALGORITHMS: dict[str, int] = {
-    "sarsa": ALGO_SARSA,
-    "expected_sarsa": ALGO_EXPECTED_SARSA,
-    "sarsa_lambda": ALGO_SARSA_LAMBDA,
-    "q_learning": ALGO_Q_LEARNING,
+
+
+@dataclass(frozen=True)
+class Learner:
+    """One registered tabular learner.
+
+    Attributes:
+        name: the configuration name (``sarsa.algorithm``).
+        code: the kernels' code (``ALGO_*``, the position in
+            ``kitetow.config.rl.ALGORITHM_NAMES``).
+        bootstrap: what the update bootstraps on (``"q"``: Q(S_t, A_t), ``"expected"``: its
+            mean under the epsilon-greedy policy, ``"max"``: max_a Q(S_t, a)).
+        traces: True if the TD error goes to every pair with an eligibility trace.
+    """
+
+    name: str
+    code: int
+    bootstrap: str
+    traces: bool
+
+    @property
+    def on_policy(self) -> bool:
+        """True when the bootstrap follows the behaviour policy (not ``q_learning``)."""
+        return self.bootstrap != "max"
+
+
+#: The registry: configuration name -> :class:`Learner`.
+LEARNERS: dict[str, Learner] = {
+    e.name: e
+    for e in (
+        Learner("sarsa", ALGO_SARSA, bootstrap="q", traces=False),
+        Learner("expected_sarsa", ALGO_EXPECTED_SARSA, bootstrap="expected", traces=False),
+        Learner("sarsa_lambda", ALGO_SARSA_LAMBDA, bootstrap="q", traces=True),
+        Learner("q_learning", ALGO_Q_LEARNING, bootstrap="max", traces=False),
+    )
 }
-if tuple(ALGORITHMS) != ALGORITHM_NAMES:  # pragma: no cover - guarded by tests
+#: Registered learners: name -> code (a view of :data:`LEARNERS`).
+ALGORITHMS: dict[str, int] = {n: e.code for n, e in LEARNERS.items()}
+if tuple(ALGORITHMS) != ALGORITHM_NAMES or list(ALGORITHMS.values()) != list(
+    range(len(ALGORITHMS))
+):  # pragma: no cover - guarded by tests
     raise RuntimeError(f"ALGORITHM_NAMES {ALGORITHM_NAMES} != registry {tuple(ALGORITHMS)}")
+
+
+def learner(name: str) -> Learner:
+    """The registry entry of ``name``; ``ValueError`` listing the valid names otherwise."""
+    try:
+        return LEARNERS[name]
+    except KeyError:
+        raise ValueError(f"unknown algorithm {name!r}; valid: {', '.join(LEARNERS)}") from None
 
 
 def algorithm_code(name: str) -> int:
     """Code of the learner ``name``; ``ValueError`` listing the valid names otherwise."""
-    try:
-        return ALGORITHMS[name]
-    except KeyError:
-        raise ValueError(f"unknown algorithm {name!r}; valid: {', '.join(ALGORITHMS)}") from None
+    return learner(name).code
 
 
 # ----------------------------------------------------------------------------- Q table

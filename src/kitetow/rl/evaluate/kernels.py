@@ -5,6 +5,7 @@ parallel.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -81,14 +82,38 @@ POLICY_RULE = 1
 POLICY_MIXED = 2
 POLICY_RANDOM = 3
 POLICY_CONSTANT = 4
-#: Policy kinds -> kernel codes.
-POLICY_KINDS: dict[str, int] = {
-    "greedy": POLICY_GREEDY,
-    "rule": POLICY_RULE,
-    "mixed": POLICY_MIXED,
-    "random": POLICY_RANDOM,
-    "constant": POLICY_CONSTANT,
+
+
+@dataclass(frozen=True)
+class PolicyKind:
+    """One registered kind of fixed policy.
+
+    Attributes:
+        name: the kind's name (:attr:`kitetow.rl.evaluate.Policy.kind`).
+        code: the compiled episode loop's code (``POLICY_*``).
+        needs_q: True if the policy reads a Q table.
+        needs_psi_target: True if the policy follows a rule table (bank-angle targets).
+    """
+
+    name: str
+    code: int
+    needs_q: bool
+    needs_psi_target: bool
+
+
+#: The registry: kind -> :class:`PolicyKind`.
+POLICY_REGISTRY: dict[str, PolicyKind] = {
+    e.name: e
+    for e in (
+        PolicyKind("greedy", POLICY_GREEDY, needs_q=True, needs_psi_target=False),
+        PolicyKind("rule", POLICY_RULE, needs_q=False, needs_psi_target=True),
+        PolicyKind("mixed", POLICY_MIXED, needs_q=True, needs_psi_target=True),
+        PolicyKind("random", POLICY_RANDOM, needs_q=False, needs_psi_target=False),
+        PolicyKind("constant", POLICY_CONSTANT, needs_q=False, needs_psi_target=False),
+    )
 }
+#: Policy kinds -> kernel codes (a view of :data:`POLICY_REGISTRY`).
+POLICY_KINDS: dict[str, int] = {n: e.code for n, e in POLICY_REGISTRY.items()}
 
 
 # ----------------------------------------------------------------------------- compiled kernels

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from kitetow.config import Config
 from kitetow.physics.decision import N_ACTIONS
 from kitetow.rl.evaluate.kernels import (
-    POLICY_KINDS,
+    POLICY_REGISTRY,
 )
 
 
@@ -52,13 +52,14 @@ class Policy:
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.kind not in POLICY_KINDS:
+        entry = POLICY_REGISTRY.get(self.kind)
+        if entry is None:
             raise ValueError(
-                f"policy {self.name!r}: kind = {self.kind!r}; valid: {', '.join(POLICY_KINDS)}"
+                f"policy {self.name!r}: kind = {self.kind!r}; valid: {', '.join(POLICY_REGISTRY)}"
             )
-        if self.kind in ("greedy", "mixed") and self.q is None:
+        if entry.needs_q and self.q is None:
             raise ValueError(f"policy {self.name!r}: kind {self.kind!r} needs a Q table")
-        if self.kind in ("rule", "mixed") and self.psi_target is None:
+        if entry.needs_psi_target and self.psi_target is None:
             raise ValueError(f"policy {self.name!r}: kind {self.kind!r} needs psi_target")
         if not math.isfinite(self.switch_time) or self.switch_time < 0:
             raise ValueError(f"policy {self.name!r}: switch_time = {self.switch_time} s")
