@@ -1,9 +1,9 @@
-"""Pack the validated configuration into the flat arrays the compiled kernels take."""
+"""Pack the validated configuration into the physics bundle the compiled kernels take."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,9 +32,12 @@ from kitetow.physics.layout import (
 )
 
 
-@dataclass(frozen=True)
-class PhysicsArrays:
-    """Everything a physics kernel needs besides the state and the wind.
+class PhysicsBundle(NamedTuple):
+    """Everything a physics kernel needs besides the state and the wind, as one value.
+
+    A NamedTuple of float64 arrays: the compiled kernels take it as one argument (numba types
+    it as a named tuple of arrays; it may go into a parallel loop, being flat) and read its
+    fields by name.
 
     Attributes:
         p: parameter vector (``P_*`` indices of :mod:`kitetow.physics.layout`), SI units.
@@ -61,6 +64,10 @@ class PhysicsArrays:
         return int(self.psi.shape[0])
 
 
+#: The former name of :class:`PhysicsBundle`.
+PhysicsArrays = PhysicsBundle
+
+
 def steps_per(interval: float, dt: float, what: str) -> int:
     """Number of steps of length ``dt`` in ``interval``; it must be a whole number."""
     n = interval / dt
@@ -69,7 +76,7 @@ def steps_per(interval: float, dt: float, what: str) -> int:
     return round(n)
 
 
-def pack(config: Config, duration: float | None = None) -> PhysicsArrays:
+def pack(config: Config, duration: float | None = None) -> PhysicsBundle:
     """Build the kernel arrays from ``config``; ``duration`` [s] overrides the episode length."""
     dt = config.integrator.dt
     t_ep = config.episode.duration if duration is None else duration
@@ -92,7 +99,7 @@ def pack(config: Config, duration: float | None = None) -> PhysicsArrays:
     p[P_INV_M_VEH] = 1.0 / p[P_M_VEH]
     p[P_INV_R] = 1.0 / p[P_R]
     p[P_HALF_RHO_A] = 0.5 * p[P_RHO] * p[P_AREA]
-    return PhysicsArrays(
+    return PhysicsBundle(
         p=p,
         cl=np.asarray(config.aero.cl, dtype=np.float64),
         cd=np.asarray(config.aero.cd, dtype=np.float64),

@@ -43,7 +43,7 @@ import os
 import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import prange
@@ -53,9 +53,8 @@ from kitetow._io import fsync_dir, open_npz
 from kitetow._jit import njit, njit_callee, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
-from kitetow.physics.batch import BATCH_FUSED, BATCH_LANES, batch_wind, run_decision_batch
+from kitetow.physics.batch import BATCH_LANES, run_decision_batch
 from kitetow.physics.decision import N_ACTIONS, run_decision
-from kitetow.physics.integrators import WIND_AT_START, get_integrator
 from kitetow.physics.layout import (
     CRASHED,
     N_OUT,
@@ -70,7 +69,7 @@ from kitetow.physics.layout import (
     S_VX,
     S_VY,
 )
-from kitetow.physics.params import pack
+from kitetow.rl.bundles import Bundles, build
 from kitetow.rl.episode import (
     MF_CRASH_TIME,
     MF_DISTANCE,
@@ -92,15 +91,14 @@ from kitetow.rl.episode import (
     N_MF,
     N_MI,
     empty_metrics,
-    initial_params,
     metrics_dict,
     reset_env,
     reset_env_py,
 )
-from kitetow.rl.rewards import crash_penalty, decision_reward, reward_params
+from kitetow.rl.rewards import crash_penalty, decision_reward
 from kitetow.rl.sarsa import act_and_learn, init_q, learn_terminal, load_q, trace_capacity
-from kitetow.rl.schedules import SP_CUTOFF, SP_GAMMA, SP_LAMBDA, eps_kernel, schedule_params
-from kitetow.rl.spaces import ObservationSpace, observe_beta, observe_state
+from kitetow.rl.schedules import SP_CUTOFF, SP_GAMMA, SP_LAMBDA, eps_kernel
+from kitetow.rl.spaces import observe_beta, observe_state
 
 #: Indices of :attr:`TrainerState.counters`.
 C_DECISIONS = 0  # global decision counter t [-]
@@ -126,6 +124,37 @@ def config_hash(config: Config) -> str:
     for key in BOOKKEEPING_KEYS:
         data["train"].pop(key, None)
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+class LearnerBundle(NamedTuple):
+    """The shared learner of a :class:`TrainerState`, as the chunk kernel takes it (views of
+    the state's arrays, advanced in place). Units as in :class:`TrainerState`."""
+
+    q: NDArray[np.float64]
+    visits: NDArray[np.int64]
+    counters: NDArray[np.int64]
+    agent_rng: NDArray[np.uint64]
+
+
+class EnvBundle(NamedTuple):
+    """The per-environment arrays of a :class:`TrainerState` (first axis K), as the chunk
+    kernel takes them (views, advanced in place). Units as in :class:`TrainerState`."""
+
+    env_state: NDArray[np.float64]
+    env_rng: NDArray[np.uint64]
+    cur_obs: NDArray[np.int64]
+    has_prev: NDArray[np.bool_]
+    prev_obs: NDArray[np.int64]
+    prev_act: NDArray[np.int64]
+    prev_rew: NDArray[np.float64]
+    ep_return: NDArray[np.float64]
+    ep_length: NDArray[np.int64]
+    ep_x0: NDArray[np.float64]
+    ep_y0: NDArray[np.float64]
+    tr_sa: NDArray[np.int64]
+    tr_val: NDArray[np.float64]
+    tr_pos: NDArray[np.int64]
+    tr_n: NDArray[np.int64]
 
 
 @dataclass
@@ -200,6 +229,14 @@ class TrainerState:
     tr_n: NDArray[np.int64]
     seed: NDArray[np.int64]
     config_sha256: str
+
+    def learner(self) -> LearnerBundle:
+        """The learner's arrays (not copies) as the compiled chunk takes them."""
+        return LearnerBundle(*(getattr(self, f) for f in LearnerBundle._fields))
+
+    def envs(self) -> EnvBundle:
+        """The environments' arrays (not copies) as the compiled chunk takes them."""
+        return EnvBundle(*(getattr(self, f) for f in EnvBundle._fields))
 
     @property
     def decisions(self) -> int:
@@ -312,10 +349,7 @@ BATCH_MIN_ENVS = BATCH_LANES
 @njit_callee
 def _physics_round_serial(
     env_s: np.ndarray,
-    p: np.ndarray,
-    cl: np.ndarray,
-    cd: np.ndarray,
-    psi: np.ndarray,
+    phys: Any,
     acts: np.ndarray,
     active: np.ndarray,
     step: Any,
@@ -328,6 +362,7 @@ def _physics_round_serial(
     status: np.ndarray,
 ) -> None:
     """:func:`_physics_round` in the calling thread (one environment: no thread start-up)."""
+    p, cl, cd, psi = phys.p, phys.cl, phys.cd, phys.psi
     for k in range(env_s.shape[0]):
         if active[k]:
             status[k] = run_decision(
@@ -338,10 +373,7 @@ def _physics_round_serial(
 @njit_parallel
 def _physics_round(
     env_s: np.ndarray,
-    p: np.ndarray,
-    cl: np.ndarray,
-    cd: np.ndarray,
-    psi: np.ndarray,
+    phys: Any,
     acts: np.ndarray,
     active: np.ndarray,
     step: Any,
@@ -354,6 +386,7 @@ def _physics_round(
     status: np.ndarray,
 ) -> None:
     """One decision of every active environment, in parallel (each touches only its own row)."""
+    p, cl, cd, psi = phys.p, phys.cl, phys.cd, phys.psi
     for k in prange(env_s.shape[0]):
         if active[k]:
             status[k] = run_decision(
@@ -364,10 +397,7 @@ def _physics_round(
 @njit_parallel
 def _physics_round_batch(
     env_s: np.ndarray,
-    p: np.ndarray,
-    cl: np.ndarray,
-    cd: np.ndarray,
-    psi: np.ndarray,
+    phys: Any,
     acts: np.ndarray,
     active: np.ndarray,
     step: Any,
@@ -383,6 +413,7 @@ def _physics_round_batch(
     environments (fixed by K, not by the thread count), in parallel over the chunks, with the
     wind hooks ``prefetch``, ``lane_step`` of :func:`~kitetow.physics.batch.batch_mode`
     (the scalar rounds ignore them)."""
+    p, cl, cd, psi = phys.p, phys.cl, phys.cd, phys.psi
     n_env = env_s.shape[0]
     n_chunks = (n_env + BATCH_LANES - 1) // BATCH_LANES
     for c in prange(n_chunks):
@@ -403,40 +434,17 @@ def _physics_round_batch(
 
 @njit
 def _train_chunk(
-    p: np.ndarray,
-    cl: np.ndarray,
-    cd: np.ndarray,
-    psi: np.ndarray,
+    phys: Any,
+    task: Any,
+    budget: int,
     step: Any,
     wind: Any,
     wdata: Any,
     physics_round: Any,
     prefetch: Any,
     lane_step: Any,
-    edges: np.ndarray,
-    rp: np.ndarray,
-    sp: np.ndarray,
-    ic: np.ndarray,
-    budget: int,
-    q: np.ndarray,
-    visits: np.ndarray,
-    counters: np.ndarray,
-    agent_rng: np.ndarray,
-    env_s: np.ndarray,
-    env_rng: np.ndarray,
-    cur_obs: np.ndarray,
-    has_prev: np.ndarray,
-    prev_obs: np.ndarray,
-    prev_act: np.ndarray,
-    prev_rew: np.ndarray,
-    ep_ret: np.ndarray,
-    ep_len: np.ndarray,
-    ep_x0: np.ndarray,
-    ep_y0: np.ndarray,
-    tr_sa: np.ndarray,
-    tr_val: np.ndarray,
-    tr_pos: np.ndarray,
-    tr_n: np.ndarray,
+    learner: Any,
+    envs: Any,
     max_episodes: int,
     max_decisions: int,
     mf: np.ndarray,
@@ -445,8 +453,18 @@ def _train_chunk(
     """Run rounds until ``max_episodes`` episodes ended or ``max_decisions`` decisions were taken
     in this call (checked between rounds) or the budget is spent; returns the metric rows written.
 
-    ``mf``/``mi`` need ``max_episodes + K - 1`` rows.
+    ``phys``: :class:`~kitetow.physics.params.PhysicsBundle`; ``task``:
+    :class:`~kitetow.rl.bundles.TaskBundle`; ``learner``: :class:`LearnerBundle` and ``envs``:
+    :class:`EnvBundle` (the state, advanced in place). ``mf``/``mi`` need
+    ``max_episodes + K - 1`` rows.
     """
+    p, cl, psi = phys.p, phys.cl, phys.psi
+    edges, rp, sp, ic = task.edges, task.rp, task.sp, task.ic
+    q, visits, counters, agent_rng = learner
+    (
+        env_s, env_rng, cur_obs, has_prev, prev_obs, prev_act, prev_rew, ep_ret, ep_len, ep_x0,
+        ep_y0, tr_sa, tr_val, tr_pos, tr_n,
+    ) = envs  # fmt: skip
     n_env = env_s.shape[0]
     n_alpha = cl.shape[0]
     n_psi = psi.shape[0]
@@ -478,8 +496,8 @@ def _train_chunk(
             counters[C_DECISIONS] = t + 1
         # 2. physics, in parallel over environments
         physics_round(
-            env_s, p, cl, cd, psi, acts, active, step, wind, wdata, env_rng, prefetch, lane_step,
-            outs, status,
+            env_s, phys, acts, active, step, wind, wdata, env_rng, prefetch, lane_step, outs,
+            status,
         )  # fmt: skip
         # 3. rewards, terminal updates, metrics and resets, sequentially in environment order
         for k in range(n_env):
@@ -545,6 +563,9 @@ class Trainer:
         The validated configuration (episode length, grids, reward, learner, budget, K).
     wind
         The wind source (:func:`kitetow.wind.make_wind` of ``config.wind`` if omitted).
+    bundles
+        The kernels' bundles of ``config`` and ``wind`` (:func:`kitetow.rl.bundles.build`),
+        if already built.
 
     Examples
     --------
@@ -554,34 +575,34 @@ class Trainer:
     ...     metrics = trainer.run_chunk(state, max_episodes=200)
     """
 
-    def __init__(self, config: Config, wind: Any = None) -> None:
-        if wind is None:
-            from kitetow.wind import make_wind
-
-            wind = make_wind(config.wind)
+    def __init__(self, config: Config, wind: Any = None, bundles: Bundles | None = None) -> None:
         prefer_passive_wait()
+        if bundles is None:
+            bundles = build(config, wind)
+        elif bundles.config is not config or (wind is not None and bundles.wind is not wind):
+            raise ValueError("bundles were built from another configuration or wind")
         self.config = config
-        self.wind = wind
-        self.phys = pack(config)
-        self.step = get_integrator(config.integrator.scheme)
+        self.bundles = bundles
+        self.wind = bundles.wind
+        self.phys = bundles.phys
+        self.step = bundles.step
         # K >= 16 with a wind and an integrator the SIMD kernel takes: through the batch kernel
-        bw = batch_wind(WIND_AT_START[config.integrator.scheme], wind)
-        self.batch_physics = int(config.train.n_envs) >= BATCH_MIN_ENVS and bw is not None
-        self.wind_hooks: tuple[Any, Any] = BATCH_FUSED
-        #: The wind function the physics rounds receive (a staged form in the batch kernel).
-        self.wind_kernel: Any = wind.kernel
-        if self.batch_physics and bw is not None:
-            self.wind_hooks, self.wind_kernel = bw
+        self.batch_physics = int(config.train.n_envs) >= BATCH_MIN_ENVS and bundles.batch_capable
+        #: The wind as the physics rounds receive it (a staged form in the batch kernel).
+        self.wind_args = bundles.wind_args(self.batch_physics)
+        self.wind_hooks: tuple[Any, Any] = (self.wind_args.prefetch, self.wind_args.lane_step)
+        self.wind_kernel: Any = self.wind_args.kernel
         if self.batch_physics:
             self.physics_round = _physics_round_batch
         elif int(config.train.n_envs) == 1:
             self.physics_round = _physics_round_serial
         else:
             self.physics_round = _physics_round
-        self.space = ObservationSpace.from_config(config)
-        self.rp = reward_params(config)
-        self.sp = schedule_params(config)
-        self.ic = initial_params(config, offset_range=float(wind.time_offset_range))
+        self.space = bundles.space
+        self.task = bundles.task
+        self.rp = bundles.task.rp
+        self.sp = bundles.task.sp
+        self.ic = bundles.task.ic
         self.budget = int(config.train.budget_decisions)
         self.n_envs = int(config.train.n_envs)
         self.n_actions = N_ACTIONS
@@ -667,15 +688,10 @@ class Trainer:
         rows = min(int(max_episodes), remaining, max_dec) + state.n_envs
         mf = np.zeros((rows, N_MF))
         mi = np.zeros((rows, N_MI), dtype=np.int64)
-        p = self.phys
+        w = self.wind_args
         n = _train_chunk(
-            p.p, p.cl, p.cd, p.psi, self.step, self.wind_kernel, self.wind.data,
-            self.physics_round, self.wind_hooks[0], self.wind_hooks[1], self.space.beta_edges,
-            self.rp, self.sp, self.ic, int(state.budget[0]),
-            state.q, state.visits, state.counters, state.agent_rng, state.env_state, state.env_rng,
-            state.cur_obs, state.has_prev, state.prev_obs, state.prev_act, state.prev_rew,
-            state.ep_return, state.ep_length, state.ep_x0, state.ep_y0,
-            state.tr_sa, state.tr_val, state.tr_pos, state.tr_n,
+            self.phys, self.task, int(state.budget[0]), self.step, w.kernel, w.data,
+            self.physics_round, w.prefetch, w.lane_step, state.learner(), state.envs(),
             int(max_episodes), max_dec, mf, mi,
         )  # fmt: skip
         return metrics_dict(mf, mi, int(n))
