@@ -40,7 +40,6 @@ from numpy.typing import NDArray
 from kitetow._jit import fast_entry
 from kitetow.config import Config
 from kitetow.deeprl.algos import deeprl_section, load_model
-from kitetow.physics.integrators import get_integrator
 from kitetow.physics.layout import (
     CRASHED,
     N_OUT,
@@ -254,7 +253,6 @@ def fly_episodes(
         EnvSetup,
         reset_result,
     )
-    from kitetow.physics.batch import BATCH_FUSED
     from kitetow.vector_env import MODE_IDLE, MODE_STEP, vector_step
 
     setup = EnvSetup.build(
@@ -262,6 +260,7 @@ def fly_episodes(
         action=policy.action, wind=wind, duration=duration,
     )  # fmt: skip
     ph = setup.phys
+    task = setup.task._replace(ic=ic)  # the test episodes' initial conditions
     edges = setup.space.beta_edges
     n_beta = int(edges.shape[0]) - 1
     n_ep = int(env_rng.shape[0])
@@ -289,10 +288,7 @@ def fly_episodes(
     x0 = np.zeros(n_ep)
     for i in range(n_ep):
         x0[i], y0 = reset_env_py(s[i], ph.p, ic, env_rng[i], ph.n_alpha, ph.n_psi)
-        reset_result(
-            s[i], ctrl[i], x0[i], y0, ph.alpha, ph.psi, edges, setup.codes, setup.low,
-            setup.high, feats[i], res[i],
-        )  # fmt: skip
+        reset_result(s[i], ctrl[i], x0[i], y0, ph, task, setup.fb, feats[i], res[i])
         ef[i, EF_X0], ef[i, EF_Y0], ef[i, EF_T0] = x0[i], y0, s[i, S_WIND_T0]
     ei[:, EI_ALPHA0] = s[:, S_IALPHA]
     ei[:, EI_PSI0] = s[:, S_IPSI]
@@ -309,11 +305,11 @@ def fly_episodes(
     everyone = np.arange(n_ep)
     sample(everyone, np.zeros(n_ep, dtype=np.int64), 0.0, 0.0)
     rec = np.ones(n_ep, dtype=np.int64)
+    w = setup.bundles.wind_args(False, tuple(wind.data))
     args = (
-        s, ctrl, acts, modes, setup.ap, ph.p, ph.cl, ph.cd, ph.psi, ph.alpha,
-        get_integrator(config.integrator.scheme), wind.kernel, tuple(wind.data), env_rng,
-        next_rng, ic, BATCH_FUSED[0], BATCH_FUSED[1], outs, status, setup.rp, edges,
-        setup.codes, setup.low, setup.high, feats, res, False, final_feats, final_res,
+        s, ctrl, acts, modes, setup.ap, ph, setup.bundles.step, w.kernel, w.data, env_rng,
+        next_rng, w.prefetch, w.lane_step, outs, status, task, setup.fb, feats, res, False,
+        final_feats, final_res,
     )  # fmt: skip
     vector_step(*args)  # every mode idle: compiles (or loads) the kernel, touches nothing
     call = fast_entry(vector_step, args)

@@ -27,6 +27,7 @@ from kitetow.env.environment import (
     KiteTowEnv,
 )
 from kitetow.env.kernels import (
+    FeatureBundle,
     box_controls,
     box_features,
     env_step,
@@ -134,6 +135,7 @@ __all__ = [
     "V_X0",
     "V_Y0",
     "EnvSetup",
+    "FeatureBundle",
     "KiteTowEnv",
     "Obs",
     "box_controls",

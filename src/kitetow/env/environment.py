@@ -35,7 +35,6 @@ from kitetow.env.spaces import (
     Obs,
 )
 from kitetow.physics.decision import reset_state
-from kitetow.physics.integrators import get_integrator
 from kitetow.physics.layout import (
     CRASHED,
     N_OUT,
@@ -51,7 +50,7 @@ from kitetow.physics.layout import (
     S_VY,
     TIME_LIMIT,
 )
-from kitetow.physics.params import PhysicsArrays
+from kitetow.physics.params import PhysicsBundle
 from kitetow.rl.spaces import ObservationSpace
 from kitetow.wind import WindSource
 
@@ -227,10 +226,8 @@ class KiteTowEnv(gym.Env[Obs, Any]):
         self.action_mode = action
         self._config = setup.config
         self._wind = setup.wind
-        self._phys: PhysicsArrays = setup.phys
+        self._phys: PhysicsBundle = setup.phys
         self._space = setup.space
-        self._rp = setup.rp
-        self._ic = setup.ic
         self.duration = setup.duration
         #: Steps of a full episode (T / dt_dec + 1; the last one integrates one physics step).
         self.max_decisions = setup.max_decisions
@@ -240,9 +237,6 @@ class KiteTowEnv(gym.Env[Obs, Any]):
         self.observation_space: spaces.Space[Any] = setup.observation_space
         self._discrete = observation == "discrete"
         self.features = setup.features
-        self._codes = setup.codes
-        self._low = setup.low
-        self._high = setup.high
 
         self._s = np.zeros(N_STATE)
         self._ctrl = np.zeros(N_CTRL)
@@ -262,16 +256,15 @@ class KiteTowEnv(gym.Env[Obs, Any]):
     # ------------------------------------------------------------------ construction helpers
     def _step_args(self, s: np.ndarray, out: np.ndarray, wrng: np.ndarray) -> tuple[Any, ...]:
         """The arguments of :func:`env_step` for state ``s`` (action in ``self._act``)."""
-        ph = self._phys
+        st = self._setup
         return (
-            s, self._ctrl, self._act, self._setup.ap, ph.p, ph.cl, ph.cd, ph.psi, ph.alpha,
-            self._integrator, self._wind.kernel, self._wdata, wrng, out, self._rp,
-            self._space.beta_edges, self._codes, self._low, self._high, self._feat, self._res,
+            s, self._ctrl, self._act, st.ap, st.phys, self._integrator, self._wind.kernel,
+            self._wdata, wrng, out, st.task, st.fb, self._feat, self._res,
         )  # fmt: skip
 
     def _bind_kernels(self) -> None:
         """Look up the compiled functions (after construction and after unpickling)."""
-        self._integrator = get_integrator(self._config.integrator.scheme)
+        self._integrator = self._setup.bundles.step
         # Compile (or load from the cache) and warm up on scratch arrays, then take the fast
         # entry point for exactly these argument types.
         s = np.zeros(N_STATE)
@@ -307,7 +300,7 @@ class KiteTowEnv(gym.Env[Obs, Any]):
         return self._wind
 
     @property
-    def physics(self) -> PhysicsArrays:
+    def physics(self) -> PhysicsBundle:
         """The packed kernel arrays (parameters, aero table, grids)."""
         return self._phys
 
@@ -344,11 +337,8 @@ class KiteTowEnv(gym.Env[Obs, Any]):
         super().reset(seed=seed)
         self._wrng[:] = kernel_stream(self.np_random)
         x0, y0 = self._setup.start_episode(self._s, self._wrng, options)
-        ph = self._phys
-        reset_result(
-            self._s, self._ctrl, x0, y0, ph.alpha, ph.psi, self._space.beta_edges, self._codes,
-            self._low, self._high, self._feat, self._res,
-        )  # fmt: skip
+        st = self._setup
+        reset_result(self._s, self._ctrl, x0, y0, st.phys, st.task, st.fb, self._feat, self._res)
         self._x0 = x0
         self._y0 = y0
         self._needs_reset = False
@@ -364,12 +354,10 @@ class KiteTowEnv(gym.Env[Obs, Any]):
                 "call reset() before step() (the episode has not started or has ended)"
             )
         self._setup.action_vector(action, self._act)
-        ph = self._phys
+        st = self._setup
         status = self._step_call(
-            self._s, self._ctrl, self._act, self._setup.ap, ph.p, ph.cl, ph.cd, ph.psi,
-            ph.alpha, self._integrator, self._wind.kernel, self._wdata, self._wrng, self._out,
-            self._rp, self._space.beta_edges, self._codes, self._low, self._high, self._feat,
-            self._res,
+            self._s, self._ctrl, self._act, st.ap, st.phys, self._integrator, self._wind.kernel,
+            self._wdata, self._wrng, self._out, st.task, st.fb, self._feat, self._res,
         )  # fmt: skip
         v = self._res.tolist()
         terminated = status in (CRASHED, NONFINITE)

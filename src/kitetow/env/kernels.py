@@ -6,7 +6,7 @@ decision, and the kernel stream of an episode start.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,6 +81,20 @@ from kitetow.physics.layout import (
 )
 from kitetow.rl.rewards import crash_penalty, decision_reward
 from kitetow.rl.spaces import observe_beta, observe_state
+
+
+class FeatureBundle(NamedTuple):
+    """The Box observation's features, as one value for the compiled kernels (empty arrays for
+    the discrete observation).
+
+    Attributes:
+        codes: feature codes (``F_*`` of :mod:`kitetow.env.spaces`), int64.
+        low, high: their bounds [SI units of each feature].
+    """
+
+    codes: NDArray[np.int64]
+    low: NDArray[np.float64]
+    high: NDArray[np.float64]
 
 
 @njit_callee
@@ -205,10 +219,7 @@ def set_controls(
     ctrl: np.ndarray,
     act: np.ndarray,
     ap: np.ndarray,
-    alpha_tab: np.ndarray,
-    cl_tab: np.ndarray,
-    cd_tab: np.ndarray,
-    psi_tab: np.ndarray,
+    phys: Any,
 ) -> tuple[float, float, float]:
     """Apply the action ``act`` (float64[2]) and return the interval's controls (cl, cd, psi).
 
@@ -216,7 +227,9 @@ def set_controls(
     :func:`~kitetow.physics.decision.apply_action` and the tables exactly as
     :func:`~kitetow.physics.decision.run_decision` does. Box: ``act`` = (alpha, psi) targets
     [rad], through :func:`box_controls`. ``ctrl`` receives the applied angles either way.
+    ``phys`` is the :class:`~kitetow.physics.params.PhysicsBundle` (its tables).
     """
+    alpha_tab, cl_tab, cd_tab, psi_tab = phys.alpha, phys.cl, phys.cd, phys.psi
     if ap[AP_BOX] != 0.0:
         return box_controls(s, ctrl, act[0], act[1], ap, alpha_tab, cl_tab, cd_tab, psi_tab)
     apply_action(s, int(act[0]), cl_tab.shape[0], psi_tab.shape[0])
@@ -233,12 +246,9 @@ def step_result(
     ctrl: np.ndarray,
     out: np.ndarray,
     status: int,
-    rp: np.ndarray,
-    edges: np.ndarray,
+    task: Any,
     n_psi: int,
-    codes: np.ndarray,
-    low: np.ndarray,
-    high: np.ndarray,
+    fb: Any,
     feat: np.ndarray,
     res: np.ndarray,
 ) -> None:
@@ -246,9 +256,12 @@ def step_result(
 
     :func:`~kitetow.rl.rewards.decision_reward`, :func:`~kitetow.rl.rewards.crash_penalty` (on
     a crash or a non-finite state) and :func:`~kitetow.rl.spaces.observe_beta`, exactly as the
-    trainer's chunk kernel does; fills ``res`` (``V_*``) and, when ``codes`` is not empty, the
-    Box features ``feat``.
+    trainer's chunk kernel does, with the task bundle ``task``
+    (:class:`~kitetow.rl.bundles.TaskBundle`); fills ``res`` (``V_*``) and, when the
+    :class:`FeatureBundle` ``fb`` has features, the Box features ``feat``.
     """
+    rp, edges = task.rp, task.edges
+    codes, low, high = fb
     res[V_REWARD] = decision_reward(out, rp)
     if status in (CRASHED, NONFINITE):
         res[V_PENALTY] = crash_penalty(s[S_T], rp)
@@ -281,12 +294,9 @@ def reset_result(
     ctrl: np.ndarray,
     x0: float,
     y0: float,
-    alpha_tab: np.ndarray,
-    psi_tab: np.ndarray,
-    edges: np.ndarray,
-    codes: np.ndarray,
-    low: np.ndarray,
-    high: np.ndarray,
+    phys: Any,
+    task: Any,
+    fb: Any,
     feat: np.ndarray,
     res: np.ndarray,
 ) -> None:
@@ -294,7 +304,10 @@ def reset_result(
 
     The applied angles ``ctrl`` become the grid values of the start indices; the observation is
     :func:`~kitetow.rl.spaces.observe_state` (beta of the stored sin beta, 0 at rest).
+    ``phys``, ``task``, ``fb``: the physics, task and feature bundles.
     """
+    alpha_tab, psi_tab, edges = phys.alpha, phys.psi, task.edges
+    codes, low, high = fb
     ctrl[C_ALPHA] = alpha_tab[int(s[S_IALPHA])]
     ctrl[C_PSI] = psi_tab[int(s[S_IPSI])]
     res[:] = 0.0
@@ -320,21 +333,14 @@ def env_step(
     ctrl: np.ndarray,
     act: np.ndarray,
     ap: np.ndarray,
-    p: np.ndarray,
-    cl: np.ndarray,
-    cd: np.ndarray,
-    psi: np.ndarray,
-    alpha: np.ndarray,
+    phys: Any,
     step: Any,
     wind: Any,
     wdata: Any,
     wrng: np.ndarray,
     out: np.ndarray,
-    rp: np.ndarray,
-    edges: np.ndarray,
-    codes: np.ndarray,
-    low: np.ndarray,
-    high: np.ndarray,
+    task: Any,
+    fb: Any,
     feat: np.ndarray,
     res: np.ndarray,
 ) -> int:
@@ -344,10 +350,14 @@ def env_step(
     :func:`~kitetow.physics.decision.run_decision`), then
     :func:`~kitetow.physics.decision.integrate_interval` for one decision interval
     (``P_N_SUB`` physics steps) and :func:`step_result`. Returns the status code.
+
+    ``phys``: :class:`~kitetow.physics.params.PhysicsBundle`; ``task``:
+    :class:`~kitetow.rl.bundles.TaskBundle`; ``fb``: :class:`FeatureBundle`.
     """
-    c_l, c_d, ps = set_controls(s, ctrl, act, ap, alpha, cl, cd, psi)
+    p = phys.p
+    c_l, c_d, ps = set_controls(s, ctrl, act, ap, phys)
     status = integrate_interval(s, p, c_l, c_d, ps, int(p[P_N_SUB]), step, wind, wdata, wrng, out)
-    step_result(s, ctrl, out, status, rp, edges, psi.shape[0], codes, low, high, feat, res)
+    step_result(s, ctrl, out, status, task, phys.psi.shape[0], fb, feat, res)
     return status
 
 

@@ -15,6 +15,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from kitetow.config import Config
+from kitetow.env.kernels import FeatureBundle
 from kitetow.env.spaces import (
     _RESET_OPTIONS,
     _STATUS,
@@ -39,9 +40,9 @@ from kitetow.physics.layout import (
     S_IPSI,
     S_WIND_T0,
 )
-from kitetow.physics.params import PhysicsArrays, pack
+from kitetow.physics.params import PhysicsBundle
+from kitetow.rl.bundles import Bundles, TaskBundle, build
 from kitetow.rl.episode import initial_params, reset_env_py
-from kitetow.rl.rewards import reward_params
 from kitetow.rl.spaces import ObservationSpace
 from kitetow.wind import WindSource, make_wind
 
@@ -58,8 +59,11 @@ class EnvSetup:
 
     config: Config
     wind: WindSource
-    phys: PhysicsArrays
+    #: The kernels' bundles of ``config`` and ``wind`` (:func:`kitetow.rl.bundles.build`).
+    bundles: Bundles
+    phys: PhysicsBundle
     space: ObservationSpace
+    task: TaskBundle
     rp: NDArray[np.float64]
     ic: NDArray[np.float64]
     duration: float
@@ -70,6 +74,8 @@ class EnvSetup:
     codes: NDArray[np.int64]
     low: NDArray[np.float64]
     high: NDArray[np.float64]
+    #: ``(codes, low, high)`` as the kernels take them.
+    fb: FeatureBundle
     speed_bound: float
     action: str
     rate_limit: bool
@@ -107,8 +113,9 @@ class EnvSetup:
         if duration is not None and not (math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration = {duration}: must be finite and > 0 s")
         wind = make_wind(config.wind) if wind is None else wind
-        phys = pack(config, duration=duration)
-        space = ObservationSpace.from_config(config)
+        bundles = build(config, wind, duration=duration)
+        phys = bundles.phys
+        space = bundles.space
         t_end = float(phys.p[P_N_MAX] * phys.p[P_DT])
         dt_dec = float(config.control.decision_interval)
         if observation == "discrete":
@@ -134,22 +141,26 @@ class EnvSetup:
             lo = np.array([phys.alpha[0], phys.psi[0]], dtype=np.float32)
             hi = np.array([phys.alpha[-1], phys.psi[-1]], dtype=np.float32)
             act_space = spaces.Box(lo, hi, dtype=np.float32)
+        codes = np.asarray([BOX_FEATURES[f][0] for f in feats], dtype=np.int64)
         return cls(
             config=config,
             wind=wind,
+            bundles=bundles,
             phys=phys,
             space=space,
-            rp=reward_params(config),
-            ic=initial_params(config, float(wind.time_offset_range)),
+            task=bundles.task,
+            rp=bundles.task.rp,
+            ic=bundles.task.ic,
             duration=t_end,
             decision_interval=dt_dec,
             #: Steps of a full episode (T / dt_dec + 1; the last one integrates one physics step).
             max_decisions=math.floor(t_end / dt_dec + 1e-9) + 1,
             observation=observation,
             features=feats,
-            codes=np.asarray([BOX_FEATURES[f][0] for f in feats], dtype=np.int64),
+            codes=codes,
             low=low,
             high=high,
+            fb=FeatureBundle(codes, low, high),
             speed_bound=float(speed_bound),
             action=action,
             rate_limit=rate_limit,
@@ -237,7 +248,7 @@ def _max_spacing(grid: NDArray[np.float64]) -> float:
 
 
 def _feature_bounds(
-    ph: PhysicsArrays, features: Sequence[str], speed_bound: float
+    ph: PhysicsBundle, features: Sequence[str], speed_bound: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(low, high) of the Box features [SI units]; ``ValueError`` for an unknown name."""
     unknown = [f for f in features if f not in BOX_FEATURES]

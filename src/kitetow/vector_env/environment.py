@@ -32,8 +32,6 @@ from kitetow.env import (
     kernel_stream,
     reset_result,
 )
-from kitetow.physics.batch import BATCH_FUSED, batch_wind
-from kitetow.physics.integrators import WIND_AT_START, get_integrator
 from kitetow.physics.layout import (
     CRASHED,
     N_OUT,
@@ -157,7 +155,7 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
-        bw = batch_wind(WIND_AT_START[setup.config.integrator.scheme], setup.wind)
+        bw = setup.bundles.batch_wind
         if batch and bw is None:
             raise ValueError(
                 f"batch = True: the SIMD batch kernel does not take the wind "
@@ -198,18 +196,16 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
     # ------------------------------------------------------------------ kernels
     def _kernel_args(self) -> tuple[Any, ...]:
         st = self._setup
-        ph = st.phys
         return (
-            self._s, self._ctrl, self._acts, self._modes, st.ap, ph.p, ph.cl, ph.cd, ph.psi,
-            ph.alpha, self._integrator, self._wind_kernel, self._wdata, self._wrng,
-            self._next_rng, st.ic, self._hooks[0], self._hooks[1], self._out, self._status,
-            st.rp, st.space.beta_edges, st.codes, st.low, st.high, self._feats, self._res,
+            self._s, self._ctrl, self._acts, self._modes, st.ap, st.phys, self._integrator,
+            self._wind_kernel, self._wdata, self._wrng, self._next_rng, self._hooks[0],
+            self._hooks[1], self._out, self._status, st.task, st.fb, self._feats, self._res,
             self.autoreset_mode == AutoresetMode.SAME_STEP, self._final_feats, self._final_res,
         )  # fmt: skip
 
     def _bind_kernels(self) -> None:
         """Compile (or load) the step kernel and take its entry point for these types."""
-        self._integrator = get_integrator(self._setup.config.integrator.scheme)
+        self._integrator = self._setup.bundles.step
         kernel = vector_step_batch if self.batch_physics else vector_step
         args = self._kernel_args()
         saved = self._modes.copy()
@@ -232,12 +228,8 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
 
     def _set_wind_hooks(self) -> None:
         """The batch kernel's wind hooks and the wind function the step kernel receives."""
-        st = self._setup
-        bw = batch_wind(WIND_AT_START[st.config.integrator.scheme], st.wind)
-        if self.batch_physics and bw is not None:
-            self._hooks, self._wind_kernel = bw
-        else:
-            self._hooks, self._wind_kernel = BATCH_FUSED, st.wind.kernel
+        w = self._setup.bundles.wind_args(self.batch_physics)
+        self._hooks, self._wind_kernel = (w.prefetch, w.lane_step), w.kernel
 
     # ------------------------------------------------------------------ properties
     @property
@@ -330,15 +322,21 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
             if not self._started and not mask.all():
                 raise ValueError("options['reset_mask']: the first reset must reset every env")
         st = self._setup
-        ph = st.phys
         for i in np.flatnonzero(mask).tolist():
             gen = self._generator(i, seeds[i])
             self._wrng[i] = kernel_stream(gen)
             x0, y0 = st.start_episode(self._s[i], self._wrng[i], opts)
             reset_result(
-                self._s[i], self._ctrl[i], x0, y0, ph.alpha, ph.psi, st.space.beta_edges,
-                st.codes, st.low, st.high, self._feats[i], self._res[i],
-            )  # fmt: skip
+                self._s[i],
+                self._ctrl[i],
+                x0,
+                y0,
+                st.phys,
+                st.task,
+                st.fb,
+                self._feats[i],
+                self._res[i],
+            )
             self._x0[i] = x0
             self._next_rng[i] = kernel_stream(gen)
         self._autoreset[mask] = False

@@ -42,14 +42,9 @@ def _restart(
     ctrl: np.ndarray,
     env_rng: np.ndarray,
     next_rng: np.ndarray,
-    p: np.ndarray,
-    ic: np.ndarray,
-    alpha: np.ndarray,
-    psi: np.ndarray,
-    edges: np.ndarray,
-    codes: np.ndarray,
-    low: np.ndarray,
-    high: np.ndarray,
+    phys: Any,
+    task: Any,
+    fb: Any,
     feats: np.ndarray,
     res: np.ndarray,
 ) -> None:
@@ -57,8 +52,8 @@ def _restart(
     for j in range(env_rng.shape[1]):  # element copies: no shape-check code to compile
         env_rng[i, j] = next_rng[i, j]
     s = env_s[i]
-    x0, y0 = reset_env(s, p, ic, env_rng[i], alpha.shape[0], psi.shape[0])
-    reset_result(s, ctrl[i], x0, y0, alpha, psi, edges, codes, low, high, feats[i], res[i])
+    x0, y0 = reset_env(s, phys.p, task.ic, env_rng[i], phys.alpha.shape[0], phys.psi.shape[0])
+    reset_result(s, ctrl[i], x0, y0, phys, task, fb, feats[i], res[i])
 
 
 @njit_callee
@@ -69,17 +64,11 @@ def _finish(
     ctrl: np.ndarray,
     env_rng: np.ndarray,
     next_rng: np.ndarray,
-    p: np.ndarray,
-    ic: np.ndarray,
-    alpha: np.ndarray,
-    psi: np.ndarray,
+    phys: Any,
+    task: Any,
+    fb: Any,
     outs: np.ndarray,
     status: np.ndarray,
-    rp: np.ndarray,
-    edges: np.ndarray,
-    codes: np.ndarray,
-    low: np.ndarray,
-    high: np.ndarray,
     feats: np.ndarray,
     res: np.ndarray,
     final_feats: np.ndarray,
@@ -88,16 +77,14 @@ def _finish(
     """Reward and observation of environment ``i`` after its decision; with ``same_step`` an
     episode that ended keeps its last results in ``final_*`` and restarts at once."""
     step_result(
-        env_s[i], ctrl[i], outs[i], status[i], rp, edges, psi.shape[0], codes, low, high,
-        feats[i], res[i],
-    )  # fmt: skip
+        env_s[i], ctrl[i], outs[i], status[i], task, phys.psi.shape[0], fb, feats[i], res[i]
+    )
     if same_step and status[i] != RUNNING:
         for j in range(feats.shape[1]):
             final_feats[i, j] = feats[i, j]
         for j in range(res.shape[1]):
             final_res[i, j] = res[i, j]
-        _restart(i, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi, edges, codes, low, high,
-                 feats, res)  # fmt: skip
+        _restart(i, env_s, ctrl, env_rng, next_rng, phys, task, fb, feats, res)
 
 
 @njit_parallel
@@ -107,26 +94,18 @@ def vector_step(
     acts: np.ndarray,
     modes: np.ndarray,
     ap: np.ndarray,
-    p: np.ndarray,
-    cl: np.ndarray,
-    cd: np.ndarray,
-    psi: np.ndarray,
-    alpha: np.ndarray,
+    phys: Any,
     step: Any,
     wind: Any,
     wdata: Any,
     env_rng: np.ndarray,
     next_rng: np.ndarray,
-    ic: np.ndarray,
     prefetch: Any,
     lane_step: Any,
     outs: np.ndarray,
     status: np.ndarray,
-    rp: np.ndarray,
-    edges: np.ndarray,
-    codes: np.ndarray,
-    low: np.ndarray,
-    high: np.ndarray,
+    task: Any,
+    fb: Any,
     feats: np.ndarray,
     res: np.ndarray,
     same_step: bool,
@@ -138,23 +117,24 @@ def vector_step(
     Environment i: ``modes[i]`` = MODE_RESET starts a new episode (status RUNNING), MODE_STEP
     applies ``acts[i]`` (float64[2], :func:`kitetow.env.set_controls`), integrates one decision
     (:func:`~kitetow.physics.decision.integrate_interval`) and fills ``status[i]``, ``res[i]``
-    and ``feats[i]`` (:func:`kitetow.env.step_result`). ``prefetch``, ``lane_step`` are
-    unused (the signature of :func:`vector_step_batch`).
+    and ``feats[i]`` (:func:`kitetow.env.step_result`). ``phys``, ``task``, ``fb``: the
+    physics, task and feature bundles (:class:`~kitetow.physics.params.PhysicsBundle`,
+    :class:`~kitetow.rl.bundles.TaskBundle`, :class:`kitetow.env.FeatureBundle`).
+    ``prefetch``, ``lane_step`` are unused (the signature of :func:`vector_step_batch`).
     """
+    p = phys.p
     n_sub = int(p[P_N_SUB])
     for i in prange(env_s.shape[0]):
         if modes[i] == MODE_RESET:
-            _restart(i, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi, edges, codes, low,
-                     high, feats, res)  # fmt: skip
+            _restart(i, env_s, ctrl, env_rng, next_rng, phys, task, fb, feats, res)
             status[i] = RUNNING
         elif modes[i] == MODE_STEP:
-            c_l, c_d, ps = set_controls(env_s[i], ctrl[i], acts[i], ap, alpha, cl, cd, psi)
+            c_l, c_d, ps = set_controls(env_s[i], ctrl[i], acts[i], ap, phys)
             status[i] = integrate_interval(
                 env_s[i], p, c_l, c_d, ps, n_sub, step, wind, wdata, env_rng[i], outs[i]
             )
-            _finish(i, same_step, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi, outs,
-                    status, rp, edges, codes, low, high, feats, res, final_feats,
-                    final_res)  # fmt: skip
+            _finish(i, same_step, env_s, ctrl, env_rng, next_rng, phys, task, fb, outs, status,
+                    feats, res, final_feats, final_res)  # fmt: skip
 
 
 @njit_parallel
@@ -164,26 +144,18 @@ def vector_step_batch(
     acts: np.ndarray,
     modes: np.ndarray,
     ap: np.ndarray,
-    p: np.ndarray,
-    cl: np.ndarray,
-    cd: np.ndarray,
-    psi: np.ndarray,
-    alpha: np.ndarray,
+    phys: Any,
     step: Any,
     wind: Any,
     wdata: Any,
     env_rng: np.ndarray,
     next_rng: np.ndarray,
-    ic: np.ndarray,
     prefetch: Any,
     lane_step: Any,
     outs: np.ndarray,
     status: np.ndarray,
-    rp: np.ndarray,
-    edges: np.ndarray,
-    codes: np.ndarray,
-    low: np.ndarray,
-    high: np.ndarray,
+    task: Any,
+    fb: Any,
     feats: np.ndarray,
     res: np.ndarray,
     same_step: bool,
@@ -193,6 +165,7 @@ def vector_step_batch(
     """:func:`vector_step` through the SIMD batch kernel: fixed chunks of ``BATCH_LANES``
     environments (fixed by N, not by the thread count), in parallel over the chunks, with the
     wind hooks ``prefetch``, ``lane_step`` of :func:`~kitetow.physics.batch.batch_mode`."""
+    p = phys.p
     n_env = env_s.shape[0]
     n_sub = int(p[P_N_SUB])
     n_chunks = (n_env + BATCH_LANES - 1) // BATCH_LANES
@@ -206,11 +179,10 @@ def vector_step_batch(
         m = 0
         for i in range(lo, hi):
             if modes[i] == MODE_RESET:
-                _restart(i, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi, edges, codes,
-                         low, high, feats, res)  # fmt: skip
+                _restart(i, env_s, ctrl, env_rng, next_rng, phys, task, fb, feats, res)
                 status[i] = RUNNING
             elif modes[i] == MODE_STEP:
-                c_l, c_d, ps = set_controls(env_s[i], ctrl[i], acts[i], ap, alpha, cl, cd, psi)
+                c_l, c_d, ps = set_controls(env_s[i], ctrl[i], acts[i], ap, phys)
                 rows[m] = i
                 cls[m] = c_l
                 cds[m] = c_d
@@ -222,6 +194,5 @@ def vector_step_batch(
                 env_rng, prefetch, lane_step, outs, status,
             )  # fmt: skip
             for k in range(m):
-                _finish(rows[k], same_step, env_s, ctrl, env_rng, next_rng, p, ic, alpha, psi,
-                        outs, status, rp, edges, codes, low, high, feats, res, final_feats,
-                        final_res)  # fmt: skip
+                _finish(rows[k], same_step, env_s, ctrl, env_rng, next_rng, phys, task, fb, outs,
+                        status, feats, res, final_feats, final_res)  # fmt: skip
