@@ -16,9 +16,9 @@ from kitetow import __version__
 from kitetow._rng import seed_states
 from kitetow.config import Config
 from kitetow.constants import DEG
-from kitetow.physics import integrate_interval, pack, reset_state
+from kitetow.physics import integrate_interval, reset_state
 from kitetow.physics import layout as L
-from kitetow.physics.integrators import get_integrator
+from kitetow.rl.bundles import build
 from kitetow.wind import WindSource, make_wind
 
 _RECORDED = {
@@ -68,8 +68,8 @@ def simulate(
         Variables over ``time`` [s] (kite and vehicle positions/velocities, tension, beta,
         traction power), attributes ``status`` ("crashed", "time_limit", ...) and the config.
     """
-    pa = pack(config, duration=duration)
-    wind = wind or make_wind(config.wind)
+    bundles = build(config, wind or make_wind(config.wind), duration=duration)
+    pa, wind = bundles.phys, bundles.wind
     alpha = alpha_deg * DEG
     if not pa.alpha[0] - 1e-12 <= alpha <= pa.alpha[-1] + 1e-12:
         raise ValueError(
@@ -79,7 +79,7 @@ def simulate(
     cl = float(np.interp(alpha, pa.alpha, pa.cl))
     cd = float(np.interp(alpha, pa.alpha, pa.cd))
     psi = psi_deg * DEG
-    step = get_integrator(config.integrator.scheme)
+    step = bundles.step
     rng = seed_states(config.seed if seed is None else seed, 1)[0]
     s = np.zeros(L.N_STATE)
     reset_state(s, pa.p, x0, y0, config.initial.theta0_rad, config.initial.phi0_rad, 0, 0, 0.0)

@@ -248,7 +248,8 @@ def play_episode(
     pol: np.ndarray,
     q: np.ndarray,
     psi_target: np.ndarray,
-    tabs: Any,
+    phys: Any,
+    task: Any,
     step: Any,
     wind: Any,
     wdata: Any,
@@ -264,7 +265,9 @@ def play_episode(
 ) -> None:
     """One episode of a fixed policy: the only rollout loop of the package's evaluations.
 
-    ``tabs`` = (p, cl, cd, alpha, psi, beta_edges, reward params, initial-condition params).
+    ``phys``: the :class:`~kitetow.physics.params.PhysicsBundle`; ``task``: the
+    :class:`~kitetow.rl.bundles.TaskBundle` (beta edges, reward and initial-condition
+    parameters of the test episodes).
     Fills the episode's rows of the per-episode (``ef``, ``ei``) and per-decision (``dec_i``,
     ``dec_f``; as many decisions as they have rows) records and the trajectory ``traj``:
     sample 0 at t = 0, then, with ``fine = 0``, every ``every`` decisions and the final state,
@@ -272,7 +275,8 @@ def play_episode(
     ``rng`` is the environment's stream (initial state, wind noise), ``prng`` the policy's
     (random actions; may be the same array).
     """
-    p, cl, cd, alpha, psi, edges, rp, ic = tabs
+    p, cl, cd, alpha, psi = phys
+    edges, rp, ic = task.edges, task.rp, task.ic
     n_alpha = cl.shape[0]
     n_psi = psi.shape[0]
     n_beta = edges.shape[0] - 1
@@ -346,7 +350,8 @@ def play_batch(
     pol: np.ndarray,
     q: np.ndarray,
     psi_target: np.ndarray,
-    tabs: Any,
+    phys: Any,
+    task: Any,
     step: Any,
     wind: Any,
     wdata: Any,
@@ -364,6 +369,6 @@ def play_batch(
     parallel over the cores (numba ``prange``)."""
     for i in prange(env_rng.shape[0]):
         play_episode(
-            pol, q, psi_target, tabs, step, wind, wdata, env_rng[i], pol_rng[i], every, fine,
-            ef[i], ei[i], dec_i[i], dec_f[i], traj[i],
+            pol, q, psi_target, phys, task, step, wind, wdata, env_rng[i], pol_rng[i], every,
+            fine, ef[i], ei[i], dec_i[i], dec_f[i], traj[i],
         )  # fmt: skip

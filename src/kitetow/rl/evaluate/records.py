@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from kitetow import __version__
 from kitetow.config import Config
 from kitetow.physics.params import pack
+from kitetow.rl.bundles import Bundles
 from kitetow.rl.spaces import ObservationSpace
 
 # ----------------------------------------------------------------------------- record layouts
@@ -123,12 +124,18 @@ def records_dataset(
     offset_range: float,
     first_episode: int = 0,
     sample_interval: float | None = None,
+    bundles: Bundles | None = None,
 ) -> xr.Dataset:
-    """The evaluation dataset of :func:`evaluate` from the raw records of the episodes."""
+    """The evaluation dataset of :func:`evaluate` from the raw records of the episodes
+    (``bundles``: those of :func:`kitetow.rl.bundles.build` for ``config`` and ``duration``,
+    if already built)."""
     from kitetow.rl.trainer import config_hash
 
-    space = ObservationSpace.from_config(config)
-    phys = pack(config, duration=duration)
+    if bundles is None:
+        space = ObservationSpace.from_config(config)
+        phys = pack(config, duration=duration)
+    else:
+        space, phys = bundles.space, bundles.phys
     ef, ei, dec_i, traj = recs.ef, recs.ei, recs.dec_i, recs.traj
     dec_beta = recs.dec_f[:, :, DF_BETA].astype(np.float32)
     dt_dec = config.control.decision_interval

@@ -15,11 +15,10 @@ from numpy.typing import NDArray
 from kitetow._rng import seed_states
 from kitetow.config import Config
 from kitetow.physics.decision import N_ACTIONS
-from kitetow.physics.integrators import get_integrator
 from kitetow.physics.layout import (
     P_N_SUB,
 )
-from kitetow.physics.params import pack
+from kitetow.rl.bundles import Bundles, build
 from kitetow.rl.episode import initial_params
 from kitetow.rl.evaluate.kernels import (
     POLICY_KINDS,
@@ -36,7 +35,6 @@ from kitetow.rl.evaluate.records import (
     EpisodeRecords,
     records_dataset,
 )
-from kitetow.rl.rewards import reward_params
 from kitetow.rl.spaces import ObservationSpace
 
 #: Second word of the evaluation seed sequence, so evaluation streams never equal training ones.
@@ -103,6 +101,7 @@ def run_episodes(
     n_recorded: int | None = None,
     chunk: int = 8,
     progress: Callable[[int, int], None] | None = None,
+    bundles: Bundles | None = None,
 ) -> EpisodeRecords:
     """Roll out ``policy`` for one episode per row of ``env_rng`` with :func:`play_batch`.
 
@@ -127,10 +126,17 @@ def run_episodes(
         all); the others still get their per-episode results.
     chunk, progress
         Episodes per compiled call and ``callable(done, total)`` after each.
+    bundles
+        The kernels' bundles of ``config``, ``wind`` and ``duration``
+        (:func:`kitetow.rl.bundles.build`), if already built; ``ic`` replaces their
+        initial-condition parameters.
     """
-    space = ObservationSpace.from_config(config)
+    if bundles is None:
+        bundles = build(config, wind, duration=duration)
+    space = bundles.space
     _check_policy(policy, space)
-    phys = pack(config, duration=duration)
+    phys = bundles.phys
+    task = bundles.task._replace(ic=np.ascontiguousarray(ic, dtype=np.float64))
     n_ep = int(env_rng.shape[0])
     n_rec_ep = n_ep if n_recorded is None else min(max(int(n_recorded), 0), n_ep)
     n_dec = decisions_per_episode(config, duration)
@@ -151,12 +157,7 @@ def run_episodes(
          switch_decision(config, policy.switch_time), policy.action],
         dtype=np.int64,
     )  # fmt: skip
-    tabs = tuple(
-        np.ascontiguousarray(a, dtype=np.float64)
-        for a in (phys.p, phys.cl, phys.cd, phys.alpha, phys.psi, space.beta_edges,
-                  reward_params(config), ic)
-    )  # fmt: skip
-    step = get_integrator(config.integrator.scheme)
+    step = bundles.step
     none_i = np.zeros((n_ep, 0, 4), dtype=np.int8)
     none_f = np.zeros((n_ep, 0, N_DF))
     none_t = np.zeros((n_ep, 0, N_TR))
@@ -166,7 +167,7 @@ def run_episodes(
     for lo, hi in bounds:
         rec = lo < n_rec_ep
         play_batch(
-            pol, q, pt, tabs, step, wind.kernel, wind.data, env_rng[lo:hi], pol_rng[lo:hi],
+            pol, q, pt, phys, task, step, wind.kernel, wind.data, env_rng[lo:hi], pol_rng[lo:hi],
             int(every), fine, ef[lo:hi], ei[lo:hi],
             dec_i[lo:hi] if rec else none_i[lo:hi], dec_f[lo:hi] if rec else none_f[lo:hi],
             traj[lo:hi] if rec else none_t[lo:hi],
@@ -271,13 +272,14 @@ def evaluate(
         raise ValueError(f"every = {every}: must be >= 1 decision")
     t_ep, seed, wind = eval_defaults(config, duration, seed, wind)
     ic, env_rng, pol_rng, offset = episode_streams(config, n_ep, seed, protocol, wind)
+    bundles = build(config, wind, duration=t_ep)
     recs = run_episodes(
         config, policy, wind, ic, env_rng, pol_rng, t_ep, every=every, chunk=chunk,
-        progress=progress,
+        progress=progress, bundles=bundles,
     )  # fmt: skip
     return records_dataset(
         config, policy, wind, recs, seed=seed, protocol=protocol, duration=t_ep,
-        every=every, offset_range=offset,
+        every=every, offset_range=offset, bundles=bundles,
     )  # fmt: skip
 
 
@@ -322,13 +324,15 @@ def flight_episode(
     t_ep, seed, wind = eval_defaults(config, duration, seed, wind)
     ic, env_rng, pol_rng, offset = episode_streams(config, episode + 1, seed, protocol, wind)
     dt_dec = config.control.decision_interval
-    n_sub = int(pack(config, duration=t_ep).p[P_N_SUB])
+    bundles = build(config, wind, duration=t_ep)
+    n_sub = int(bundles.phys.p[P_N_SUB])
     fine = min(max(1, round(dt_dec / sample_interval)), n_sub)
     recs = run_episodes(
-        config, policy, wind, ic, env_rng[episode:], pol_rng[episode:], t_ep, fine=fine
-    )
+        config, policy, wind, ic, env_rng[episode:], pol_rng[episode:], t_ep, fine=fine,
+        bundles=bundles,
+    )  # fmt: skip
     return records_dataset(
         config, policy, wind, recs, seed=seed, protocol=protocol, duration=t_ep, every=0,
         offset_range=offset, first_episode=episode,
-        sample_interval=dt_dec / fine,
+        sample_interval=dt_dec / fine, bundles=bundles,
     )  # fmt: skip
