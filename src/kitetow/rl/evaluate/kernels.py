@@ -5,6 +5,7 @@ parallel.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -81,14 +82,38 @@ POLICY_RULE = 1
 POLICY_MIXED = 2
 POLICY_RANDOM = 3
 POLICY_CONSTANT = 4
-#: Policy kinds -> kernel codes.
-POLICY_KINDS: dict[str, int] = {
-    "greedy": POLICY_GREEDY,
-    "rule": POLICY_RULE,
-    "mixed": POLICY_MIXED,
-    "random": POLICY_RANDOM,
-    "constant": POLICY_CONSTANT,
+
+
+@dataclass(frozen=True)
+class PolicyKind:
+    """One registered kind of fixed policy.
+
+    Attributes:
+        name: the kind's name (:attr:`kitetow.rl.evaluate.Policy.kind`).
+        code: the compiled episode loop's code (``POLICY_*``).
+        needs_q: True if the policy reads a Q table.
+        needs_psi_target: True if the policy follows a rule table (bank-angle targets).
+    """
+
+    name: str
+    code: int
+    needs_q: bool
+    needs_psi_target: bool
+
+
+#: The registry: kind -> :class:`PolicyKind`.
+POLICY_REGISTRY: dict[str, PolicyKind] = {
+    e.name: e
+    for e in (
+        PolicyKind("greedy", POLICY_GREEDY, needs_q=True, needs_psi_target=False),
+        PolicyKind("rule", POLICY_RULE, needs_q=False, needs_psi_target=True),
+        PolicyKind("mixed", POLICY_MIXED, needs_q=True, needs_psi_target=True),
+        PolicyKind("random", POLICY_RANDOM, needs_q=False, needs_psi_target=False),
+        PolicyKind("constant", POLICY_CONSTANT, needs_q=False, needs_psi_target=False),
+    )
 }
+#: Policy kinds -> kernel codes (a view of :data:`POLICY_REGISTRY`).
+POLICY_KINDS: dict[str, int] = {n: e.code for n, e in POLICY_REGISTRY.items()}
 
 
 # ----------------------------------------------------------------------------- compiled kernels
@@ -223,7 +248,8 @@ def play_episode(
     pol: np.ndarray,
     q: np.ndarray,
     psi_target: np.ndarray,
-    tabs: Any,
+    phys: Any,
+    task: Any,
     step: Any,
     wind: Any,
     wdata: Any,
@@ -239,7 +265,9 @@ def play_episode(
 ) -> None:
     """One episode of a fixed policy: the only rollout loop of the package's evaluations.
 
-    ``tabs`` = (p, cl, cd, alpha, psi, beta_edges, reward params, initial-condition params).
+    ``phys``: the :class:`~kitetow.physics.params.PhysicsBundle`; ``task``: the
+    :class:`~kitetow.rl.bundles.TaskBundle` (beta edges, reward and initial-condition
+    parameters of the test episodes).
     Fills the episode's rows of the per-episode (``ef``, ``ei``) and per-decision (``dec_i``,
     ``dec_f``; as many decisions as they have rows) records and the trajectory ``traj``:
     sample 0 at t = 0, then, with ``fine = 0``, every ``every`` decisions and the final state,
@@ -247,7 +275,8 @@ def play_episode(
     ``rng`` is the environment's stream (initial state, wind noise), ``prng`` the policy's
     (random actions; may be the same array).
     """
-    p, cl, cd, alpha, psi, edges, rp, ic = tabs
+    p, cl, cd, alpha, psi = phys
+    edges, rp, ic = task.edges, task.rp, task.ic
     n_alpha = cl.shape[0]
     n_psi = psi.shape[0]
     n_beta = edges.shape[0] - 1
@@ -321,7 +350,8 @@ def play_batch(
     pol: np.ndarray,
     q: np.ndarray,
     psi_target: np.ndarray,
-    tabs: Any,
+    phys: Any,
+    task: Any,
     step: Any,
     wind: Any,
     wdata: Any,
@@ -339,6 +369,6 @@ def play_batch(
     parallel over the cores (numba ``prange``)."""
     for i in prange(env_rng.shape[0]):
         play_episode(
-            pol, q, psi_target, tabs, step, wind, wdata, env_rng[i], pol_rng[i], every, fine,
-            ef[i], ei[i], dec_i[i], dec_f[i], traj[i],
+            pol, q, psi_target, phys, task, step, wind, wdata, env_rng[i], pol_rng[i], every,
+            fine, ef[i], ei[i], dec_i[i], dec_f[i], traj[i],
         )  # fmt: skip
