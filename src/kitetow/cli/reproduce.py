@@ -18,10 +18,10 @@ def reproduce_cmd(
     scale: Annotated[
         str,
         typer.Option(
-            help="quick: about 4 min on 2 idle cores (linear shear, 3e7 decisions; 6e6 in the "
-            "winds the batch kernel does not vectorise); paper: the paper's budget (6e8 "
-            "decisions, 6-17 h; about 1 h with --wind linear --n-envs 32); smoke: a tiny test "
-            "of every step"
+            help="quick: about 4 min on 2 idle cores (linear shear, 3e7 decisions; 6e6 with 2 "
+            "environments in the winds other than linear and constant); paper: the paper's "
+            "budget (6e8 decisions, 3.6-4.6 h with one environment; about 1-1.3 h with "
+            "--n-envs 32, linear or Couette); smoke: a tiny test of every step"
         ),
     ] = "quick",
     wind: Annotated[
