@@ -9,6 +9,8 @@ the shared sections; ``[pump]`` adds what the ground station needs. See ``docs/p
 
 from __future__ import annotations
 
+import itertools
+
 from pydantic import Field, model_validator
 
 from kitetow.config.base import StrictModel
@@ -49,6 +51,36 @@ class PumpConfig(StrictModel):
     reward_scale: float = Field(
         1000.0, gt=0, description="reel energy per unit of reward [J] (reward = E / scale)"
     )
+    crash_penalty: float = Field(
+        500.0,
+        ge=0,
+        description=(
+            "SARSA: terminal reward of a crash, subtracted [reward units = reward_scale J]"
+        ),
+    )
+    target_azimuth_deg: float = Field(
+        35.0,
+        gt=0,
+        lt=90,
+        description=(
+            "guidance: azimuth +-phi_t of the two aim points of the figure eight while "
+            "generating; the aim switches side when the kite passes it [deg]"
+        ),
+    )
+    target_elevation_deg: float = Field(
+        35.0, gt=0, lt=90, description="guidance: elevation of the figure eight's aim points [deg]"
+    )
+    recovery_elevation_deg: float = Field(
+        80.0,
+        gt=0,
+        lt=90,
+        description="guidance: elevation of the aim point (azimuth 0) while reeling in [deg]",
+    )
+    length_edges: tuple[float, ...] = Field(
+        (50.0, 60.0, 70.0),
+        min_length=1,
+        description="SARSA observation: edges of the tether-length bins, increasing [m]",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> PumpConfig:
@@ -61,6 +93,9 @@ class PumpConfig(StrictModel):
                 f"initial_length = {self.initial_length} m: expected within [min_length, "
                 f"max_length] = [{self.min_length}, {self.max_length}] m"
             )
+        edges = self.length_edges
+        if any(b <= a for a, b in itertools.pairwise(edges)):
+            raise ValueError(f"length_edges = {list(edges)}: expected strictly increasing [m]")
         for key in ("reel_out_speed", "reel_in_speed"):
             value = getattr(self, key)
             if value > self.max_reel_speed:
