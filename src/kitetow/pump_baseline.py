@@ -1,23 +1,60 @@
-"""A hand-written pumping controller and the cycle statistics of its flight.
+"""Hand-written pumping controllers and the cycle statistics of a flight.
 
-The controller flies ``kitetow/KitePump-v0`` (one compiled decision per step): a fixed
-steering pattern (attack angle and bank angle targets per phase, the bank optionally
-alternating every ``bank_half_period`` decisions), reel out until the tether reaches
-``length_high``, reel in until it is back at ``length_low``. :func:`baseline_cycles` returns
-the mean cycle power, energy per cycle, peak tension and the reel-out / reel-in time split.
+Two controllers, both flying the compiled pumping decision:
+
+* :class:`FeedbackController` (the baseline to beat, :func:`feedback_cycles`): a figure eight
+  steered by feedback on the kite's heading (the bank follows the heading error towards one
+  of two aim points that switch side with hysteresis on the azimuth), high lift-to-drag while
+  reeling out, then a depowering hold at the highest attack angle and a slow reel-in, the
+  phases switched on the tether length and the kite's speed. It runs in the compiled episode
+  loop of :mod:`kitetow.rl.pump_trainer`, so it flies the same episodes as the learned policy
+  and its statistics come from the same records (:func:`record_cycles`).
+* :class:`PumpController` ("static", :func:`baseline_cycles`): a fixed pattern through
+  ``kitetow/KitePump-v0`` (attack angle and bank targets per phase).
+
+:class:`CycleStats` holds the mean cycle power, energy per cycle, peak tension and the
+reel-out / reel-in time split.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from importlib import resources
 
 import numpy as np
+from numpy.typing import NDArray
 
-from kitetow.config import Config, PumpConfig
+from kitetow.config import Config, PumpConfig, load_config
+from kitetow.physics.layout import STATUS_NAMES
 from kitetow.physics.pump import Q_IALPHA, Q_IPSI, Q_L, REEL_HOLD, REEL_IN, REEL_OUT
 from kitetow.pump_env import KitePumpEnv
+from kitetow.rl.pump_trainer import (
+    FB_AMP,
+    FB_GAIN,
+    FB_IA_IN,
+    FB_IA_OUT,
+    FB_L_HIGH,
+    FB_L_LOW,
+    FB_SETTLE,
+    FB_V_STALL,
+    N_FB,
+    REC_ENERGY,
+    REC_L,
+    REC_T,
+    REC_T_MAX,
+    REC_VR,
+    PumpTrainer,
+)
 from kitetow.wind.base import WindSource
+
+
+def pump_preset() -> Config:
+    """The pumping preset ``kitetow/config/defaults/pump.toml`` (default wind, 0.05 s
+    decisions, 1 deg bank steps, reel out 3 m/s, reel in 2 m/s; ``docs/pump.md``)."""
+    path = resources.files("kitetow") / "config" / "defaults" / "pump.toml"
+    with resources.as_file(path) as p:
+        return load_config(p)
 
 
 @dataclass(frozen=True)
@@ -150,3 +187,114 @@ def baseline_cycles(
         flight_time=info["time"],
         status=status,
     )
+
+
+# ----------------------------------------------------------------------------- feedback
+@dataclass(frozen=True)
+class FeedbackController:
+    """The feedback figure-eight controller (module docstring); indices into the aero table
+    (alpha) and bank steps from psi = 0, lengths in m.
+
+    Defaults: the best of a grid of 768 flown in the pumping preset (12 m/s; alpha in/out,
+    bank limit, gain, length range, stall speed): reel out at alpha = 8 deg (C_L E^2 = 86,
+    the second highest of the table; 6 deg crashed), bank up to +-5 steps (+-5 deg) at 4
+    steps per radian of heading error, between 50 and 75 m; depower and reel in at
+    alpha = 20 deg (C_L E^2 = 26, the lowest: in this model a reeled-in kite flies crosswind
+    on the reel speed, so the lowest glide ratio costs least) once the kite is slower than
+    60 m/s (at once, mostly: waiting for a slow kite cost more time than it saved energy).
+    The aim points are the guidance of ``[pump]``.
+    """
+
+    alpha_out: int = 1  # attack-angle index while reeling out (8 deg)
+    alpha_in: int = 7  # attack-angle index while depowering and reeling in (20 deg)
+    bank_amplitude: int = 5  # largest bank in grid steps from psi = 0 [-]
+    gain: float = 4.0  # bank steps per radian of heading error [1/rad]
+    length_low: float = 50.0  # switch to reel out at this tether length [m]
+    length_high: float = 75.0  # switch to depower at this tether length [m]
+    stall_speed: float = 60.0  # reel in once the depowered kite is slower than this [m/s]
+    settle_decisions: int = 20  # decisions with the reel held at the start [-]
+
+    def as_array(self) -> NDArray[np.float64]:
+        """The parameter vector (``FB_*`` of :mod:`kitetow.rl.pump_trainer`)."""
+        fb = np.zeros(N_FB)
+        fb[FB_IA_OUT], fb[FB_IA_IN] = self.alpha_out, self.alpha_in
+        fb[FB_AMP], fb[FB_GAIN] = self.bank_amplitude, self.gain
+        fb[FB_L_LOW], fb[FB_L_HIGH] = self.length_low, self.length_high
+        fb[FB_V_STALL], fb[FB_SETTLE] = self.stall_speed, self.settle_decisions
+        return fb
+
+
+def cycle_starts(length: NDArray[np.float64], hysteresis: float = 2.0) -> list[int]:
+    """Indices where reel-out cycles start: the minima of the tether length L between a rise
+    and a fall of at least ``hysteresis`` [m] each (smaller wiggles do not count). The search
+    starts as if reeling out, so the launch (L rising from L_0) starts no cycle."""
+    starts: list[int] = []
+    rising = True
+    l_max = l_min = float(length[0]) if len(length) else 0.0
+    i_min = 0
+    for i, value in enumerate(length):
+        v = float(value)
+        if rising:
+            if v > l_max:
+                l_max = v
+            elif v < l_max - hysteresis:
+                rising, l_min, i_min = False, v, i
+        elif v < l_min:
+            l_min, i_min = v, i
+        elif v > l_min + hysteresis:
+            starts.append(i_min)
+            rising, l_max = True, v
+    return starts
+
+
+def record_cycles(
+    rec: NDArray[np.float64], dt_decision: float, status: str, hysteresis: float = 2.0
+) -> CycleStats:
+    """Cycle statistics of a recorded episode (``REC_*`` rows, one per decision).
+
+    Cycles run from one minimum of the tether length to the next (:func:`cycle_starts`, so a
+    policy that flickers between reel actions is judged by what the tether does); energy,
+    peak tension and the time split are over the complete cycles; the reel-out / reel-in
+    times count decisions ending with v_r > 0 / v_r < 0. Without a complete cycle the means
+    are nan.
+    """
+    starts = cycle_starts(rec[:, REC_L], hysteresis)
+    t_end = float(rec[-1, REC_T]) if len(rec) else 0.0
+    n = len(starts) - 1
+    peak_all = float(np.max(rec[:, REC_T_MAX])) if len(rec) else math.nan
+    if n < 1:
+        nan = math.nan
+        return CycleStats(0, nan, nan, peak_all, nan, nan, t_end, status)
+    a, b = starts[0] + 1, starts[-1] + 1  # the rows after each minimum
+    energy = float(np.sum(rec[a:b, REC_ENERGY]))
+    t_a = float(rec[a - 1, REC_T])
+    t_b = float(rec[b - 1, REC_T])
+    vr = rec[a:b, REC_VR]
+    return CycleStats(
+        n_cycles=n,
+        mean_power=energy / (t_b - t_a),
+        energy_per_cycle=energy / n,
+        peak_tension=float(np.max(rec[a:b, REC_T_MAX])),
+        reel_out_time=float(np.sum(vr > 0.0)) * dt_decision / n,
+        reel_in_time=float(np.sum(vr < 0.0)) * dt_decision / n,
+        flight_time=t_end,
+        status=status,
+    )
+
+
+def feedback_cycles(
+    config: Config | None = None,
+    controller: FeedbackController | None = None,
+    *,
+    wind: WindSource | None = None,
+    duration: float | None = None,
+    seed: int = 0,
+) -> tuple[CycleStats, NDArray[np.float64]]:
+    """Fly the feedback controller for one episode of ``config`` (default: the pumping preset,
+    :func:`pump_preset`); its cycle statistics and the decision records."""
+    cfg = pump_preset() if config is None else config
+    ctl = controller or FeedbackController()
+    trainer = PumpTrainer(cfg, wind)
+    rec = trainer.rollout(feedback=ctl.as_array(), seed=seed, duration=duration)
+    status = STATUS_NAMES[trainer.last_status]
+    return record_cycles(rec, cfg.control.decision_interval, status), rec
