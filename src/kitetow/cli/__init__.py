@@ -34,6 +34,7 @@ for _mod in (
     "kitetow.cli.deeprl_cmd",
     "kitetow.cli.reproduce",
     "kitetow.cli.sweep",
+    "kitetow.cli.pump_cmd",
 ):
     try:
         importlib.import_module(_mod).register(app, wind_app)

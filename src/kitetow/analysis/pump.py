@@ -1,0 +1,303 @@
+"""Pumping runs: SARSA training in a run directory, the evaluation against the hand-written
+controllers, Loyd's limit, and the figures (``kitetow pump train | evaluate``).
+
+A pumping run directory holds ``config.toml``, ``checkpoint.npz`` (the trainer state and every
+episode's metrics so far, written atomically after each chunk: a stopped run continues with
+``--resume``, bit-identical to an uninterrupted one), ``q_table.npz`` at the end, and from the
+evaluation ``results.json``, ``learning_curve.png`` and ``cycle.png`` / ``cycle_feedback.png``
+(one flight: the 3-D path coloured by reel power, L(t) and P(t)).
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kitetow._io import open_npz, write_json
+from kitetow._plotting import moving_average
+from kitetow._progress import BAR, ELAPSED, REMAINING, Bars
+from kitetow._run_files import CHECKPOINT_FILE, CONFIG_FILE, Q_TABLE_FILE
+from kitetow.config import Config, PumpConfig, dump_config, load_config
+from kitetow.physics.layout import STATUS_NAMES
+from kitetow.pump_baseline import (
+    CycleStats,
+    FeedbackController,
+    PumpController,
+    baseline_cycles,
+    record_cycles,
+)
+from kitetow.rl.pump_trainer import (
+    N_PM,
+    PM_CRASHED,
+    PM_DURATION,
+    PM_WORK,
+    REC_ENERGY,
+    REC_L,
+    REC_T,
+    REC_X,
+    REC_Y,
+    REC_Z,
+    PumpTrainer,
+    PumpTrainerState,
+)
+from kitetow.rl.trainer import atomic_savez
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+RESULTS_FILE = "results.json"
+LEARNING_CURVE_PNG = "learning_curve.png"
+CYCLE_PNG = "cycle.png"
+CYCLE_FEEDBACK_PNG = "cycle_feedback.png"
+
+
+class PumpRunError(ValueError):
+    """A pumping run directory that cannot be used as asked (message names the path)."""
+
+
+# ----------------------------------------------------------------------------- Loyd
+def loyd_limit(config: Config) -> dict[str, float]:
+    """Loyd's crosswind limit for the kite of ``config`` in its wind speed at the kite's
+    height-independent reference (|wind.velocity| of a constant wind; else ``nan``).
+
+    P = 1/2 rho A C_R (1 + E^2) v_w^3 f (1 - f)^2 at f = 1/3, maximised over the aero table
+    (``docs/physics.md``, "Loyd's limit"). Returns the power [W], the attack angle [deg] and
+    the wind speed [m/s].
+    """
+    w = config.wind
+    v = float(np.linalg.norm(getattr(w, "velocity", (math.nan,) * 3)))
+    rho, area = config.atmosphere.air_density, config.kite.area
+    best, best_alpha = -math.inf, math.nan
+    for a, cl, cd in zip(config.aero.alpha_deg, config.aero.cl, config.aero.cd, strict=True):
+        e = cl / cd
+        p = 0.5 * rho * area * math.hypot(cl, cd) * (1.0 + e * e) * v**3 * (4.0 / 27.0)
+        if p > best:
+            best, best_alpha = p, a
+    return {"power_w": best, "alpha_deg": best_alpha, "wind_speed_m_s": v}
+
+
+# ----------------------------------------------------------------------------- training
+def _stats_dict(stats: CycleStats) -> dict[str, Any]:
+    d = asdict(stats)
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+
+
+def check_pump_config(config: Config) -> Config:
+    """``config`` with a ``[pump]`` section (the defaults if it had none)."""
+    if config.pump is None:
+        return config.replace(pump=PumpConfig())
+    return config
+
+
+def train_pump(
+    run_dir: Path,
+    config: Config | None = None,
+    *,
+    resume: bool = False,
+    chunk_episodes: int = 100,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> tuple[str, PumpTrainerState]:
+    """Train (or with ``resume`` continue) the pumping SARSA run in ``run_dir``.
+
+    A new run writes ``config.toml`` first. After every chunk of ``chunk_episodes`` episodes
+    the state and metrics go to ``checkpoint.npz``; Ctrl-C or SIGTERM stops after the chunk
+    in progress (returns ``"interrupted"``). At the end ``q_table.npz`` is written
+    (``"complete"``).
+    """
+    run_dir = Path(run_dir)
+    ckpt = run_dir / CHECKPOINT_FILE
+    if resume:
+        if not (run_dir / CONFIG_FILE).exists():
+            raise PumpRunError(f"{run_dir}: no {CONFIG_FILE}; not a pumping run directory")
+        config = load_config(run_dir / CONFIG_FILE)
+    else:
+        if config is None:
+            raise PumpRunError("a new pumping run needs a configuration")
+        if (run_dir / CONFIG_FILE).exists():
+            raise PumpRunError(
+                f"{run_dir}: already holds a run; continue it with: kitetow pump train "
+                f"--resume {run_dir}"
+            )
+        config = check_pump_config(config)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        dump_config(config, run_dir / CONFIG_FILE)
+    trainer = PumpTrainer(config)
+    parts: list[NDArray[np.float64]] = []
+    if resume and ckpt.exists():
+        with open_npz(ckpt) as z:
+            state = PumpTrainerState.from_arrays(z)
+            parts.append(np.array(z["metrics"]).reshape(-1, N_PM))
+    else:
+        state = trainer.init_state()
+    stop = {"flag": False}
+
+    def _handler(signum: int, frame: Any) -> None:
+        stop["flag"] = True
+
+    old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    budget = trainer.budget
+    t0 = time.monotonic()
+    try:
+        with Bars(
+            progress, "[progress.description]{task.description}", BAR,
+            "{task.percentage:>3.0f}%", "{task.fields[power]}", ELAPSED, REMAINING, stderr=True,
+        ) as bars:  # fmt: skip
+            task = bars.add_task("pump SARSA", total=budget, completed=state.decisions, power="")
+            while state.decisions < budget and not stop["flag"]:
+                m = trainer.run_chunk(state, chunk_episodes)
+                parts.append(m)
+                _save_checkpoint(ckpt, state, parts)
+                if len(m):
+                    p = float(np.sum(m[:, PM_WORK]) / np.sum(m[:, PM_DURATION]))
+                    bars.update(task, completed=state.decisions, power=f"{p / 1e3:7.2f} kW")
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    wall = time.monotonic() - t0
+    if state.decisions < budget:
+        log(f"interrupted after {state.episodes} episodes; continue with --resume {run_dir}")
+        return "interrupted", state
+    atomic_savez(run_dir / Q_TABLE_FILE, {"q": state.q, "visits": state.visits})
+    log(f"trained {state.decisions} decisions, {state.episodes} episodes in {wall:.0f} s")
+    return "complete", state
+
+
+def _save_checkpoint(path: Path, state: PumpTrainerState, parts: list[NDArray[np.float64]]) -> None:
+    arrays = state.arrays()
+    arrays["metrics"] = np.concatenate(parts) if parts else np.zeros((0, N_PM))
+    atomic_savez(path, arrays)
+
+
+def load_pump_run(run_dir: Path) -> tuple[Config, PumpTrainerState, NDArray[np.float64]]:
+    """The configuration, the last checkpointed state and the episode metrics of a run."""
+    run_dir = Path(run_dir)
+    for name in (CONFIG_FILE, CHECKPOINT_FILE):
+        if not (run_dir / name).exists():
+            raise PumpRunError(f"{run_dir}: no {name}; not a pumping run directory")
+    config = load_config(run_dir / CONFIG_FILE)
+    with open_npz(run_dir / CHECKPOINT_FILE) as z:
+        state = PumpTrainerState.from_arrays(z)
+        metrics = np.array(z["metrics"]).reshape(-1, N_PM)
+    return config, state, metrics
+
+
+# ----------------------------------------------------------------------------- evaluation
+def evaluate_pump(
+    run_dir: Path, *, seed: int = 0, log: Callable[[str], None] = print
+) -> dict[str, Any]:
+    """Fly the greedy policy, the feedback controller and the static pattern for one
+    ``pump.duration`` episode each; write ``results.json``, the learning curve and the cycle
+    figures into ``run_dir``. Returns the results."""
+    run_dir = Path(run_dir)
+    config, state, metrics = load_pump_run(run_dir)
+    trainer = PumpTrainer(config)
+    dt = config.control.decision_interval
+    rec = trainer.rollout(q=state.q, seed=seed)
+    learned = record_cycles(rec, dt, STATUS_NAMES[trainer.last_status])
+    fb_rec = trainer.rollout(feedback=FeedbackController().as_array(), seed=seed)
+    feedback = record_cycles(fb_rec, dt, STATUS_NAMES[trainer.last_status])
+    static = baseline_cycles(config, PumpController(), seed=seed)
+    pc = config.pump or PumpConfig()
+    results: dict[str, Any] = {
+        "decisions": state.decisions,
+        "episodes": state.episodes,
+        "budget_decisions": trainer.budget,
+        "seed": state.seed,
+        "episode_duration_s": pc.duration,
+        "learned": _stats_dict(learned),
+        "learned_episode_mean_power_w": float(np.sum(rec[:, REC_ENERGY]) / rec[-1, REC_T]),
+        "feedback": _stats_dict(feedback),
+        "feedback_episode_mean_power_w": float(np.sum(fb_rec[:, REC_ENERGY]) / fb_rec[-1, REC_T]),
+        "static": _stats_dict(static),
+        "loyd": loyd_limit(config),
+        "training_crash_fraction_last_100": float(np.mean(metrics[-100:, PM_CRASHED]))
+        if len(metrics)
+        else None,
+    }
+    write_json(run_dir / RESULTS_FILE, results)
+    _save(learning_curve(metrics, window=max(1, min(200, len(metrics) // 10 or 1))),
+          run_dir / LEARNING_CURVE_PNG)  # fmt: skip
+    _save(cycle_figure(rec, "learned (greedy SARSA)"), run_dir / CYCLE_PNG)
+    _save(cycle_figure(fb_rec, "feedback controller"), run_dir / CYCLE_FEEDBACK_PNG)
+    for name, st in (("learned", learned), ("feedback", feedback), ("static", static)):
+        log(summary_line(name, st))
+    lo = results["loyd"]
+    log(f"Loyd's limit: {lo['power_w'] / 1e3:.1f} kW (alpha {lo['alpha_deg']:g} deg, f = 1/3)")
+    return results
+
+
+def summary_line(name: str, st: CycleStats) -> str:
+    """One line of cycle statistics."""
+    return (
+        f"{name:>9}: {st.status}, {st.n_cycles} cycles, mean cycle power {st.mean_power:9.1f} W, "
+        f"{st.energy_per_cycle:10.0f} J/cycle, peak tension {st.peak_tension:8.0f} N, "
+        f"reel out/in {st.reel_out_time:.2f}/{st.reel_in_time:.2f} s per cycle"
+    )
+
+
+def _save(fig: Figure, path: Path) -> None:
+    fig.savefig(path, dpi=110)
+
+
+# ----------------------------------------------------------------------------- figures
+def learning_curve(metrics: NDArray[np.float64], window: int = 200) -> Figure:
+    """Mean reel power of each training episode [W] (dots, crashes red) and its moving
+    average over ``window`` episodes."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    dur = np.maximum(metrics[:, PM_DURATION], 1e-9)
+    p = metrics[:, PM_WORK] / dur / 1e3
+    ep = np.arange(1, len(p) + 1)
+    bad = metrics[:, PM_CRASHED] == 1
+    ax.plot(ep[~bad], p[~bad], ".", ms=1.5, color="C0", alpha=0.4, label="episode")
+    ax.plot(ep[bad], p[bad], ".", ms=1.5, color="tab:red", alpha=0.5, label="episode (crash)")
+    ax.plot(ep, moving_average(p, window), color="C3", lw=1.8, label=f"moving average ({window})")
+    ax.set(xlabel="training episode", ylabel="mean reel power of the episode [kW]")
+    ax.set_title("pumping SARSA: learning curve")
+    ax.legend(loc="lower right")
+    return fig
+
+
+def cycle_figure(rec: NDArray[np.float64], title: str) -> Figure:
+    """One flight: the 3-D path coloured by the reel power, L(t) and P(t)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4.6), layout="constrained")
+    gs = fig.add_gridspec(2, 2, width_ratios=(1.1, 1.0))
+    ax3 = fig.add_subplot(gs[:, 0], projection="3d")
+    t = rec[:, REC_T]
+    dt = np.diff(np.concatenate([[0.0], t]))
+    power = rec[:, REC_ENERGY] / np.maximum(dt, 1e-12) / 1e3
+    lim = float(np.max(np.abs(power))) if len(power) else 1.0
+    sc = ax3.scatter(
+        rec[:, REC_X], rec[:, REC_Y], rec[:, REC_Z], c=power, cmap="coolwarm", s=2,
+        vmin=-lim, vmax=lim,
+    )  # fmt: skip
+    ax3.set(xlabel="x (downwind) [m]", ylabel="y [m]", zlabel="z [m]")
+    fig.colorbar(sc, ax=ax3, shrink=0.6, label="reel power P = T v_r [kW]")
+    ax_l = fig.add_subplot(gs[0, 1])
+    ax_l.plot(t, rec[:, REC_L], color="C0")
+    ax_l.set(ylabel="tether length L [m]")
+    ax_p = fig.add_subplot(gs[1, 1], sharex=ax_l)
+    ax_p.plot(t, power, color="C3", lw=0.8)
+    ax_p.axhline(0.0, color="k", lw=0.5)
+    ax_p.set(xlabel="time [s]", ylabel="P [kW]")
+    fig.suptitle(title)
+    return fig
+
+
+__all__ = [
+    "PumpRunError", "cycle_figure", "evaluate_pump", "learning_curve", "load_pump_run",
+    "loyd_limit", "summary_line", "train_pump",
+]  # fmt: skip
