@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -24,7 +25,11 @@ from kitetow.pump_baseline import (
 )
 from kitetow.rl.pump_trainer import (
     N_REC,
+    PM_CRASHED,
     PM_DECISIONS,
+    PM_LENGTH,
+    PM_RETURN,
+    PM_WORK,
     REC_ENERGY,
     REC_L,
     REC_T,
@@ -64,6 +69,19 @@ def test_tiny_training_is_deterministic_and_chunk_independent() -> None:
     c = trainer.init_state(4)
     trainer.run_chunk(c, 10_000)
     assert not np.array_equal(a.q, c.q)  # another seed, another run
+
+
+def test_return_is_the_energy_less_the_tether_paid_out() -> None:
+    cfg = _tiny(budget=8000, duration=6.0)
+    pump = {**cfg.pump.model_dump(), "tether_value": 7000.0, "crash_penalty": 300.0}  # type: ignore[union-attr]
+    cfg = cfg.replace(pump=pump)
+    trainer = PumpTrainer(cfg)
+    st = trainer.init_state(1)
+    m = trainer.run_chunk(st, 10_000)
+    paid_out = m[:, PM_LENGTH] - 50.0
+    expected = (m[:, PM_WORK] - 7000.0 * paid_out) / 1000.0 - 300.0 * m[:, PM_CRASHED]
+    np.testing.assert_allclose(m[:, PM_RETURN], expected, rtol=1e-9, atol=1e-6)
+    assert np.any(np.abs(paid_out) > 1.0)  # the tether term mattered
 
 
 def test_greedy_rollout_records_every_decision() -> None:
@@ -162,3 +180,35 @@ def test_pump_train_and_evaluate_commands(tmp_path: Path) -> None:
     assert bad.returncode == 2
     assert "already holds a run" in bad.stderr
     assert _kitetow("pump", "evaluate", "nowhere", cwd=tmp_path).returncode == 2
+
+
+def test_interrupted_run_resumes_to_the_uninterrupted_one(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from kitetow.analysis.pump import load_pump_run, train_pump
+
+    cfg = _tiny(budget=5000, duration=4.0)
+    status, whole = train_pump(tmp_path / "a", cfg, chunk_episodes=4, progress=False, log=str)
+    assert status == "complete"
+    original = PumpTrainer.run_chunk
+    calls = {"n": 0}
+
+    def stop_after_first(self: PumpTrainer, state: object, max_episodes: int) -> object:
+        out = original(self, state, max_episodes)  # type: ignore[arg-type]
+        calls["n"] += 1
+        if calls["n"] == 1:
+            signal.raise_signal(signal.SIGINT)  # as Ctrl-C: the run stops after this chunk
+        return out
+
+    monkeypatch.setattr(PumpTrainer, "run_chunk", stop_after_first)
+    status, part = train_pump(tmp_path / "b", cfg, chunk_episodes=4, progress=False, log=str)
+    assert status == "interrupted"
+    assert 0 < part.decisions < 5000
+    monkeypatch.setattr(PumpTrainer, "run_chunk", original)
+    status, resumed = train_pump(tmp_path / "b", resume=True, chunk_episodes=4, progress=False)
+    assert status == "complete"
+    np.testing.assert_array_equal(resumed.q, whole.q)
+    np.testing.assert_array_equal(resumed.visits, whole.visits)
+    _, _, m_a = load_pump_run(tmp_path / "a")
+    _, _, m_b = load_pump_run(tmp_path / "b")
+    np.testing.assert_array_equal(m_a, m_b)

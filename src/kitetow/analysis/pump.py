@@ -192,20 +192,26 @@ def load_pump_run(run_dir: Path) -> tuple[Config, PumpTrainerState, NDArray[np.f
 
 # ----------------------------------------------------------------------------- evaluation
 def evaluate_pump(
-    run_dir: Path, *, seed: int = 0, log: Callable[[str], None] = print
+    run_dir: Path,
+    *,
+    seed: int = 0,
+    duration: float | None = None,
+    log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
-    """Fly the greedy policy, the feedback controller and the static pattern for one
-    ``pump.duration`` episode each; write ``results.json``, the learning curve and the cycle
-    figures into ``run_dir``. Returns the results."""
+    """Fly the greedy policy, the feedback controller and the static pattern for one episode
+    each (``pump.duration`` or ``duration`` [s] long); write ``results.json``, the learning
+    curve and the cycle figures into ``run_dir``. Returns the results."""
     run_dir = Path(run_dir)
     config, state, metrics = load_pump_run(run_dir)
     trainer = PumpTrainer(config)
     dt = config.control.decision_interval
-    rec = trainer.rollout(q=state.q, seed=seed)
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise PumpRunError(f"duration = {duration!r}: expected a finite number of seconds > 0")
+    rec = trainer.rollout(q=state.q, seed=seed, duration=duration)
     learned = record_cycles(rec, dt, STATUS_NAMES[trainer.last_status])
-    fb_rec = trainer.rollout(feedback=FeedbackController().as_array(), seed=seed)
+    fb_rec = trainer.rollout(feedback=FeedbackController().as_array(), seed=seed, duration=duration)
     feedback = record_cycles(fb_rec, dt, STATUS_NAMES[trainer.last_status])
-    static = baseline_cycles(config, PumpController(), seed=seed)
+    static = baseline_cycles(config, PumpController(), seed=seed, duration=duration)
     pc = config.pump or PumpConfig()
     results: dict[str, Any] = {
         "decisions": state.decisions,
@@ -213,6 +219,7 @@ def evaluate_pump(
         "budget_decisions": trainer.budget,
         "seed": state.seed,
         "episode_duration_s": pc.duration,
+        "evaluation_duration_s": pc.duration if duration is None else duration,
         "learned": _stats_dict(learned),
         "learned_episode_mean_power_w": float(np.sum(rec[:, REC_ENERGY]) / rec[-1, REC_T]),
         "feedback": _stats_dict(feedback),

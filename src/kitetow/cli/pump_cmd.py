@@ -97,14 +97,20 @@ def train_cmd(
 def evaluate_cmd(
     run_dir: Annotated[Path, typer.Argument(help="a pumping run directory")],
     seed: Annotated[int, typer.Option(help="seed of the evaluation episodes")] = 0,
+    duration: Annotated[
+        float | None,
+        typer.Option(help="length of the evaluation episodes (default pump.duration) [s]"),
+    ] = None,
 ) -> None:
     """Fly the learned greedy policy, the feedback controller and the static pattern for one
     episode each: mean cycle power [W], energy per cycle [J], peak tension [N], reel-out /
     reel-in time; results.json, learning_curve.png, cycle.png, cycle_feedback.png."""
     from kitetow.analysis.pump import evaluate_pump
-    from kitetow.cli._errors import printer
+    from kitetow.cli._errors import check_number, printer
 
-    evaluate_pump(run_dir, seed=seed, log=printer(console))
+    if duration is not None:
+        check_number("--duration", duration, gt=0)
+    evaluate_pump(run_dir, seed=seed, duration=duration, log=printer(console))
 
 
 def register(app: typer.Typer, wind_app: typer.Typer) -> None:

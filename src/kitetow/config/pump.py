@@ -58,6 +58,15 @@ class PumpConfig(StrictModel):
             "SARSA: terminal reward of a crash, subtracted [reward units = reward_scale J]"
         ),
     )
+    tether_value: float = Field(
+        0.0,
+        ge=0,
+        description=(
+            "SARSA: value kappa of a metre of tether on the drum [N = J/m]; the reward is "
+            "(E - kappa dL) / reward_scale, the reel energy less the tether paid out, the same "
+            "as E over a closed cycle"
+        ),
+    )
     target_azimuth_deg: float = Field(
         35.0,
         gt=0,

@@ -28,10 +28,14 @@ So the agent sees where to steer (but not how hard, nor in which direction a ban
 kite), how long the tether is and what it last did with the reel: steering, attack angle and
 the whole reel-out / reel-in cycle are learned.
 
-**Reward.** The reel energy of the decision, int T v_r dt [J], divided by
-``pump.reward_scale`` (1000 J: rewards in kJ); a crash ends the episode with the terminal
-reward ``-pump.crash_penalty`` (reward units). With gamma = 1 the return is the episode's net
-energy in kJ less the penalty, so the greedy policy maximises the energy of an episode.
+**Reward.** The reel energy of the decision, int T v_r dt [J], less the tether it paid out
+valued at ``pump.tether_value`` kappa [J/m], divided by ``pump.reward_scale`` (1000 J:
+rewards in kJ): r = (E - kappa dL) / scale = int (T - kappa) v_r dt / scale. Over a closed
+cycle (L back where it started) the kappa terms cancel and the return is the cycle's energy;
+what changes is the credit inside the cycle (reeling in below the tension kappa pays at once,
+reeling out pays only above it) and the end of an episode, which is charged for the tether
+it leaves paid out (without it, reeling the initial 30 m out once and never in is a good
+episode). A crash ends the episode with the terminal reward ``-pump.crash_penalty``.
 
 **Random streams.** ``np.random.SeedSequence(seed)`` spawns the Q-table noise, the agent's
 xoshiro stream (action selection) and the environment's stream (a random initial attack or
@@ -142,8 +146,11 @@ PM_DURATION = 2  # time flown [s]
 PM_CRASHED = 3  # 1 if crashed (or non-finite) [-]
 PM_EPS = 4  # exploration probability at the last decision [-]
 PM_DECISIONS = 5  # global decision counter at the end [-]
-N_PM = 6
-PM_NAMES: tuple[str, ...] = ("return", "reel_work", "duration", "crashed", "eps", "decisions")
+PM_LENGTH = 6  # tether length at the end [m]
+N_PM = 7
+PM_NAMES: tuple[str, ...] = (
+    "return", "reel_work", "duration", "crashed", "eps", "decisions", "tether_length",
+)  # fmt: skip
 
 C_DECISIONS, C_EPISODES = 0, 1
 
@@ -312,6 +319,7 @@ def _pump_train_chunk(
     ic: np.ndarray,
     sp: np.ndarray,
     scale: float,
+    kappa: float,
     penalty: float,
     budget: int,
     q: np.ndarray,
@@ -353,9 +361,10 @@ def _pump_train_chunk(
                 tr_n,
             )  # fmt: skip
             counters[C_DECISIONS] = t + 1
+            l_before = s[Q_L]
             st = pump_decision(s, pp, cl, cd, psi, a, step, wind, wdata, env_rng, out)
-            energy = out[PO_ENERGY]
-            r = energy / scale if np.isfinite(energy) else 0.0
+            shaped = out[PO_ENERGY] - kappa * (s[Q_L] - l_before)
+            r = shaped / scale if np.isfinite(shaped) else 0.0
             ret += r
             if st == RUNNING:
                 update_guidance(s, g, gp, a // 9)
@@ -373,6 +382,7 @@ def _pump_train_chunk(
             metrics[rows, PM_CRASHED] = 1.0 if failed else 0.0
             metrics[rows, PM_EPS] = eps
             metrics[rows, PM_DECISIONS] = float(counters[C_DECISIONS])
+            metrics[rows, PM_LENGTH] = s[Q_L]
             rows += 1
             counters[C_EPISODES] += 1
             break
@@ -585,7 +595,7 @@ class PumpTrainer:
         n = _pump_train_chunk(
             pa.pp, pa.cl, pa.cd, pa.psi, self.step, self.wind.kernel, tuple(self.wind.data),
             self.gp, self.l_edges, self.ic, self.sp, float(self.pc.reward_scale),
-            float(self.pc.crash_penalty), self.budget, state.q, state.visits, state.counters,
+            float(self.pc.tether_value), float(self.pc.crash_penalty), self.budget, state.q, state.visits, state.counters,
             state.agent_rng, s, g, state.env_rng, state.tr_sa, state.tr_val, state.tr_pos,
             state.tr_n, int(max_episodes), metrics,
         )  # fmt: skip
