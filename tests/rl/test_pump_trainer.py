@@ -49,7 +49,7 @@ def _tiny(budget: int = 6000, duration: float = 6.0) -> Config:
 def test_tiny_training_is_deterministic_and_chunk_independent() -> None:
     cfg = _tiny()
     trainer = PumpTrainer(cfg)
-    assert trainer.n_states == n_observations(8, 11, 3) == 8 * 11 * 6 * 4 * 2
+    assert trainer.n_states == n_observations(8, 11, 2) == 8 * 11 * 6 * 3 * 2
     a = trainer.init_state(3)
     m_a = trainer.run_chunk(a, 10_000)
     assert a.decisions == 6000
