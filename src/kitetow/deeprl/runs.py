@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shlex
 import signal
 import time
@@ -46,7 +45,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow._io import fsync_dir, write_json
+from kitetow._io import atomic_write, write_json
 from kitetow._run_files import (
     CHECKPOINT_DIR,
     CHECKPOINT_JSON,
@@ -278,21 +277,6 @@ class Checkpoint:
         )  # fmt: skip
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """``write(tmp)`` then fsync and rename to ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        write(tmp)
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    fsync_dir(path.parent)
-
-
 def _parts(run_dir: Path) -> list[tuple[int, Path]]:
     folder = run_dir / METRICS_DIR
     out = []
@@ -401,11 +385,11 @@ def train_deep_run(
             atomic_savez(run_dir / METRICS_DIR / part_name(n_parts), part)
             n_parts += 1
         model_name = f"{CHECKPOINT_DIR}/model_{decisions:012d}.zip"
-        _atomic(run_dir / model_name, lambda tmp: model.save(tmp))
+        atomic_write(run_dir / model_name, lambda tmp: model.save(tmp))
         replay = None
         if dc.algo in OFF_POLICY:
             replay = f"{CHECKPOINT_DIR}/replay_{decisions:012d}.pkl"
-            _atomic(run_dir / replay, lambda tmp: model.save_replay_buffer(tmp))
+            atomic_write(run_dir / replay, lambda tmp: model.save_replay_buffer(tmp))
         old = ckpt
         ckpt = Checkpoint(decisions, elog.episodes, n_parts, wall(), model_name, replay)
         ckpt.save(run_dir)
@@ -469,7 +453,7 @@ def train_deep_run(
                 f"continue with: {resume_hint(run_dir)}"
             )
         return RunResult(run_dir, "interrupted", episodes, decisions, wall())
-    _atomic(run_dir / MODEL_FILE, lambda tmp: model.save(tmp))
+    atomic_write(run_dir / MODEL_FILE, lambda tmp: model.save(tmp))
     metrics = load_metrics(run_dir)
     total_wall = wall()
     summary = {

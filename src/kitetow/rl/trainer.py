@@ -40,7 +40,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -49,7 +48,7 @@ import numpy as np
 from numba import prange
 from numpy.typing import NDArray
 
-from kitetow._io import fsync_dir, open_npz
+from kitetow._io import open_npz, savez
 from kitetow._jit import njit, njit_callee, njit_parallel
 from kitetow._rng import seed_states
 from kitetow.config import Config
@@ -310,20 +309,8 @@ class TrainerState:
 
 
 def atomic_savez(path: Path, arrays: dict[str, Any]) -> None:
-    """``np.savez`` to ``path`` through a temporary file in the same folder, fsync and rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    fsync_dir(path.parent)
+    """``np.savez`` to ``path`` atomically (:func:`kitetow._io.savez`)."""
+    savez(path, arrays)
 
 
 def prefer_passive_wait() -> None:

@@ -23,7 +23,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from kitetow._io import open_npz
+from kitetow._io import open_npz, savez
 from kitetow.wind.cache import cached_path, param_digest
 from kitetow.wind.couette.errors import CouetteBlowupError, CouetteSpinupError
 from kitetow.wind.couette.output import existing_ok, write_output
@@ -67,22 +67,8 @@ def work_dir(out: Path, digest: str) -> Path:
     return out.with_name(f".{out.name}.work-{digest}")
 
 
-def _atomic_write_bytes(path: Path, writer: Any) -> None:
-    """Call ``writer(fileobj)`` on a temp file beside ``path``, fsync, then rename onto ``path``."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        writer(fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _save_checkpoint(path: Path, state: dict[str, Any]) -> None:
-    def writer(fh: Any) -> None:
-        savez: Any = np.savez
-        savez(fh, **{k: np.asarray(v) for k, v in state.items()})
-
-    _atomic_write_bytes(path, writer)
+    savez(path, {k: np.asarray(v) for k, v in state.items()})
 
 
 def _load_checkpoint(path: Path) -> dict[str, Any] | None:

@@ -12,11 +12,8 @@ and ``docs/wind.md``). :func:`make_dataset` builds a dataset in the format and
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import os
-import uuid
 from collections.abc import Mapping
 from datetime import UTC, datetime
 from importlib import metadata
@@ -26,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from kitetow._io import atomic_write
 from kitetow.wind.cache import param_digest
 from kitetow.wind.gridded.errors import GriddedWindError
 from kitetow.wind.gridded.layout import level_range, resident_bytes_estimate
@@ -336,22 +334,7 @@ def save_gridded(data: xr.Dataset | Mapping[str, Any], path: str | Path) -> Path
         name: {"dtype": "float32", "_FillValue": None} for name in COMPONENTS
     }
     encoding.update({name: {"dtype": "float64", "_FillValue": None} for name in DIMS})
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(f".{p.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-    with contextlib.suppress(OSError):  # make the rename durable (not supported everywhere)
-        dir_fd = os.open(p.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
+    atomic_write(p, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding))
     return p
 
 
