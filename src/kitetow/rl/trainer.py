@@ -554,6 +554,11 @@ class Trainer:
         The kernels' bundles of ``config`` and ``wind`` (:func:`kitetow.rl.bundles.build`),
         if already built.
 
+    Notes
+    -----
+    Sets the environment variable ``OMP_WAIT_POLICY=PASSIVE`` unless it is set already
+    (:func:`prefer_passive_wait`: idle kernel threads sleep instead of spinning).
+
     Examples
     --------
     >>> trainer = Trainer(config)                               # doctest: +SKIP

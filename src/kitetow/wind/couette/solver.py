@@ -32,7 +32,10 @@ _DEALIAS = 1.5  # 3/2 rule in every direction
 
 
 def import_dedalus() -> ModuleType:
-    """Import ``dedalus.public`` (lazily: it is an optional extra) with a clear install hint."""
+    """Import ``dedalus.public`` (lazily: it is an optional extra) with a clear install hint.
+
+    Sets the environment variable ``OMP_NUM_THREADS=1`` unless it is set already (Dedalus
+    runs one MPI rank per core; threaded FFTs inside each rank would oversubscribe them)."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         import dedalus.public as d3
