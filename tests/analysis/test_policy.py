@@ -130,3 +130,32 @@ def test_policy_analysis_of_an_evaluation(tiny_eval: xr.Dataset) -> None:
     # the fixed-control policy sits at alpha = 20 deg after its first steps
     assert pa["fraction_max_alpha_periodic"] == pytest.approx(1.0)
     assert pa["occupancy_periodic"]["psi"][5] == pytest.approx(1.0)
+
+
+def test_manoeuvre_summary_known_answers() -> None:
+    from kitetow.analysis.policy import MANOEUVRE_KEYS, manoeuvre_summary
+
+    # 3 episodes x 40 decisions: alpha at 6 deg (index 0) but every 4th decision at 20 deg;
+    # banked to psi < 0 (index 5 - (bin - 4) mirrored), psi_t falling with beta_{t-1}
+    rng = np.random.default_rng(1)
+    i_beta = rng.integers(2, 7, size=(3, 40))
+    i_psi = np.full_like(i_beta, -1)
+    i_psi[:, 1:] = 1 + (i_beta[:, :-1] - 2)  # psi = -12..0 deg, rising with beta_{t-1}
+    i_psi[:, 0] = 3
+    i_alpha = np.zeros_like(i_beta)
+    i_alpha[:, ::4] = 7
+    rec = _records(i_alpha, i_psi, i_beta)
+    m = manoeuvre_summary(rec, t_min=0.0)
+    assert set(m) == set(MANOEUVRE_KEYS)
+    assert m["alpha_mode_deg"] == pytest.approx(6.0)
+    assert m["fraction_max_alpha"] == pytest.approx(0.25)
+    assert m["alpha_mean_deg"] == pytest.approx(0.75 * 6.0 + 0.25 * 20.0)
+    # the mirror y -> -y: the flight banks to psi < 0, the summary reports it as psi > 0
+    assert m["psi_mean_deg"] > 0
+    assert m["psi_mean_deg"] == pytest.approx(-np.mean(rec.psi_values()) / DEG)
+    # psi rises with beta_{t-1} on the psi < 0 side: mirrored, it falls (the paper's sign)
+    assert m["r_beta_psi_lag1"] == pytest.approx(-1.0)
+    assert m["r_beta_psi_lag1"] == pytest.approx(-correlations(rec, t_min=0.0)[1])
+    # nothing after t_min: NaN everywhere
+    late = manoeuvre_summary(rec, t_min=1e3)
+    assert all(np.isnan(v) for v in late.values())

@@ -252,6 +252,20 @@ def test_evaluation_columns(tmp_path: Path) -> None:
     ev = json.loads((out / "trials" / "seed=3" / "eval" / "summary.json").read_text())["learned"]
     assert rows[0]["eval_episodes"] == TINY["evaluate"]["episodes"]
     assert rows[0]["eval_distance_median_m"] == ev["distance_median_m"]
+    # the manoeuvre columns are those of the learned policy's evaluation file
+    import xarray as xr
+
+    from kitetow.analysis.policy import Records, manoeuvre_summary, periodic_start
+
+    with xr.open_dataset(out / "trials" / "seed=3" / "eval" / "learned.nc") as ds:
+        rec = Records.from_dataset(ds.load())
+    t_min = periodic_start(rec)
+    assert 4.9 < t_min < 5.5  # the second half of the 10 s test episodes
+    man = manoeuvre_summary(rec, t_min=t_min)
+    for key, value in man.items():
+        assert rows[0][f"eval_{key}"] == pytest.approx(value, nan_ok=True)
+    assert 6.0 <= rows[0]["eval_alpha_mean_deg"] <= 20.0
+    assert 0.0 <= rows[0]["eval_fraction_max_alpha"] <= 1.0
 
 
 def test_ctrl_c_checkpoints_and_the_rerun_finishes(tmp_path: Path) -> None:

@@ -266,3 +266,47 @@ def policy_analysis(ds: xr.Dataset, t_min: float = 100.0) -> dict[str, Any]:
         "occupancy": {k: v.tolist() for k, v in occ.items()},
         "occupancy_periodic": {k: v.tolist() for k, v in occ_p.items()},
     }
+
+
+def periodic_start(rec: Records, t_min: float = 100.0) -> float:
+    """Start of the periodic regime [s]: ``t_min`` (the paper's 100 s), or half the episode
+    length when the episodes are shorter than twice that."""
+    return min(float(t_min), 0.5 * rec.i_psi.shape[1] * rec.dt)
+
+
+#: The flat numbers of :func:`manoeuvre_summary` (columns of a sweep's table).
+MANOEUVRE_KEYS: tuple[str, ...] = (
+    "alpha_mean_deg",
+    "alpha_mode_deg",
+    "fraction_max_alpha",
+    "psi_mean_deg",
+    "r_beta_psi_lag0",
+    "r_beta_psi_lag1",
+)
+
+
+def manoeuvre_summary(ds: xr.Dataset | Records, t_min: float = 100.0) -> dict[str, float]:
+    """What manoeuvre a policy flies, as flat numbers, on decisions at t >= ``t_min`` [s] of
+    an evaluation (its dataset or :class:`Records`).
+
+    ``alpha_mean_deg`` and ``alpha_mode_deg``: mean and most visited attack angle [deg];
+    ``fraction_max_alpha``: share of decisions at the highest attack angle [-];
+    ``psi_mean_deg``: mean bank angle, mirrored to psi > 0 (:func:`bank_side`) [deg];
+    ``r_beta_psi_lag0`` / ``_lag1``: r(beta_{t-lag}, psi_t) with the same mirror [-]
+    (the paper: -0.82 at lag 1). NaN where no decision is that late.
+    """
+    rec = ds if isinstance(ds, Records) else Records.from_dataset(ds)
+    m = rec.after(t_min)
+    out = dict.fromkeys(MANOEUVRE_KEYS, math.nan)
+    if not m.any():
+        return out
+    side = bank_side(rec, t_min) or 1
+    occ = occupancy(rec, t_min)
+    corr = correlations(rec, lags=(0, 1), t_min=t_min)
+    out["alpha_mean_deg"] = float(np.mean(rec.alpha_values()[m]) / DEG)
+    out["alpha_mode_deg"] = float(occ["alpha_deg"][int(np.argmax(occ["alpha"]))])
+    out["fraction_max_alpha"] = fraction_at_max_alpha(rec, t_min)
+    out["psi_mean_deg"] = float(side * np.mean(rec.psi_values()[m]) / DEG)
+    out["r_beta_psi_lag0"] = side * corr[0]
+    out["r_beta_psi_lag1"] = side * corr[1]
+    return out

@@ -25,6 +25,7 @@ import numpy as np
 
 from kitetow._run_files import EVAL_DIR, METRICS_DIR, SUMMARY_FILE
 from kitetow.analysis.figures import grouped_learning_curves_figure, save_figure
+from kitetow.analysis.policy import MANOEUVRE_KEYS, manoeuvre_summary
 from kitetow.analysis.report import figure, h1, h2, para, table, write_report
 from kitetow.runs import load_metrics, load_run_config
 from kitetow.sweep import TRIALS_DIR, SweepError, read_manifest, trial_status
@@ -49,7 +50,8 @@ TRAIN_COLUMNS: tuple[str, ...] = (
     "final_mean_length",
     "total_crashes",
 )
-#: Columns from ``eval/summary.json`` (learned policy), prefixed ``eval_``.
+#: Columns from ``eval/summary.json`` (learned policy) and the manoeuvre of ``eval/learned.nc``
+#: (:func:`~kitetow.analysis.policy.manoeuvre_summary`), prefixed ``eval_``.
 EVAL_COLUMNS: tuple[str, ...] = (
     "episodes",
     "duration_s",
@@ -60,6 +62,8 @@ EVAL_COLUMNS: tuple[str, ...] = (
     "crashes",
     "crash_fraction",
     "mean_power_W",
+    "mean_height_m",
+    *MANOEUVRE_KEYS,
 )
 
 
@@ -79,6 +83,22 @@ def _read_json(path: Path) -> dict[str, Any]:
     except (OSError, json.JSONDecodeError):
         return {}
     return data
+
+
+def _manoeuvre(path: Path) -> dict[str, float]:
+    """:func:`~kitetow.analysis.policy.manoeuvre_summary` of an evaluation file, on its
+    periodic regime: t >= 100 s as in the paper, or the second half of episodes shorter than
+    200 s. {} if the file is missing or unreadable (the table then has empty cells)."""
+    import xarray as xr
+
+    from kitetow.analysis.policy import Records, periodic_start
+
+    try:
+        with xr.open_dataset(path) as ds:
+            rec = Records.from_dataset(ds.load())
+    except (OSError, ValueError, KeyError):
+        return {}
+    return manoeuvre_summary(rec, t_min=periodic_start(rec))
 
 
 def _cell(value: Any) -> Any:
@@ -115,6 +135,7 @@ def sweep_table(sweep_dir: str | Path) -> tuple[list[str], list[dict[str, Any]]]
         ev = _read_json(run_dir / EVAL_DIR / SUMMARY_FILE).get("learned")
         if isinstance(ev, dict):
             any_eval = True
+            ev = {**ev, **_manoeuvre(run_dir / EVAL_DIR / "learned.nc")}
         for c in EVAL_COLUMNS:
             row[f"eval_{c}"] = ev.get(c) if isinstance(ev, dict) else None
         rows.append(row)
