@@ -26,8 +26,17 @@ stable-baselines3 model, flown on the same test episodes by
 :func:`kitetow.deeprl.evaluate.evaluate_deep`; the baselines, distilled tables and Q table
 files work as for a tabular run, ``mixed`` (which needs a Q table) is refused.
 
+**Another wind** (:func:`evaluate_run` with ``test_wind``, ``kitetow evaluate RUN --wind W
+--out DIR``): the same test episodes flown in the wind ``W`` go to a folder of their own,
+never ``eval/``::
+
+    DIR/<policy>.nc         as eval/<policy>.nc, with the wind in its attributes
+    DIR/summary.json        as eval/summary.json
+    DIR/wind.json           the run and the wind (name and validated [wind] section)
+
 An evaluation file is reused when it was made with the same policy, seed, episodes, length,
-protocol and configuration (so an interrupted pipeline continues where it stopped).
+protocol, configuration and wind (so an interrupted pipeline continues where it stopped); the
+attributes ``wind_name``, ``wind_config_json`` and ``wind_json`` say which wind it flew in.
 """
 
 from __future__ import annotations
@@ -54,6 +63,7 @@ from kitetow._run_files import (
     SUMMARY_FILE,
 )
 from kitetow.config import Config
+from kitetow.config.wind_spec import WindSpec, wind_json
 from kitetow.constants import DEG
 from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep, load_deep_policy
 from kitetow.physics.decision import N_ACTIONS
@@ -81,6 +91,10 @@ from kitetow.runs import load_q_table, load_run_config
 POLICY_NAMES: tuple[str, ...] = ("learned", "distilled", "mixed", "random", "fixed")
 #: Decisions before this time are the transient; the visit map and the fit use t >= it [s].
 TRANSIENT_S = 100.0
+#: ``wind_name`` of an evaluation in the run's own wind (the one it trained in).
+OWN_WIND = "own"
+#: The record of an evaluation folder in another wind: the run and the wind (JSON).
+EVAL_WIND_FILE = "wind.json"
 
 
 @dataclass(frozen=True)
@@ -394,11 +408,16 @@ def _q_hash(q: NDArray[np.float64] | None) -> str | None:
 
 
 def _matches(
-    ds: xr.Dataset, policy: Policy | DeepPolicy, settings: EvalSettings, config: Config
+    ds: xr.Dataset,
+    policy: Policy | DeepPolicy,
+    settings: EvalSettings,
+    config: Config,
+    wind: Any,
 ) -> bool:
     a = ds.attrs
     return (
         a.get("q_sha256") == _q_hash(policy.q)
+        and a.get("wind_json") == json.dumps(wind.describe(), default=str)
         and a.get("policy_json") == json.dumps(policy.describe())
         and int(a.get("seed", -1)) == settings.seed
         and int(ds.sizes.get("episode", -1)) == settings.episodes
@@ -418,19 +437,34 @@ def evaluate_policy(
     wind: Any = None,
     progress: Callable[[int, int], None] | None = None,
     reuse: bool = True,
+    eval_dir: str | Path | None = None,
+    wind_name: str = OWN_WIND,
 ) -> xr.Dataset:
-    """Evaluate ``policy`` on the run's test episodes; store ``eval/<name>.nc`` (or reuse it).
+    """Evaluate ``policy`` on the run's test episodes; store ``<eval_dir>/<name>.nc`` (or reuse
+    it); ``eval_dir`` defaults to the run's ``eval/``.
+
+    ``config`` is the configuration flown (default: the run's; for another wind, the run's
+    with that wind, :meth:`~kitetow.config.wind_spec.WindSpec.config_for`) and ``wind`` its
+    source (default built from ``config.wind``). The dataset records the wind in its
+    attributes: ``wind_name`` (``wind_name``: the run's own wind is :data:`OWN_WIND`),
+    ``wind_config_json`` (the validated wind section), ``wind_json`` (the source's
+    description); a stored file is reused only if it was made in the same wind.
 
     A :class:`~kitetow.deeprl.evaluate.DeepPolicy` flies the same test episodes through
     :func:`kitetow.deeprl.evaluate.evaluate_deep`."""
     config = load_run_config(run_dir) if config is None else config
-    path = eval_path(run_dir, policy.name)
+    if wind is None:
+        from kitetow.wind import make_wind
+
+        wind = make_wind(config.wind)
+    folder = Path(run_dir) / EVAL_DIR if eval_dir is None else Path(eval_dir)
+    path = folder / f"{policy.name}.nc"
     if reuse and path.exists():
         try:
             old = load_evaluation(path)
         except (OSError, ValueError):
             old = None
-        if old is not None and _matches(old, policy, settings, config):
+        if old is not None and _matches(old, policy, settings, config, wind):
             return old
     q_hash = _q_hash(policy.q)
     fly: Callable[..., xr.Dataset] = evaluate_deep if isinstance(policy, DeepPolicy) else evaluate
@@ -441,13 +475,21 @@ def evaluate_policy(
     )  # fmt: skip
     if q_hash is not None:
         ds.attrs["q_sha256"] = q_hash
+    ds.attrs["wind_name"] = wind_name
+    ds.attrs["wind_config_json"] = wind_json(config)
     save_evaluation(ds, path)
     return ds
 
 
-def write_summary(run_dir: str | Path, summaries: dict[str, dict[str, Any]]) -> Path:
-    """Merge per-policy summaries into ``eval/summary.json``."""
-    path = Path(run_dir) / EVAL_DIR / SUMMARY_FILE
+def write_summary(
+    run_dir: str | Path,
+    summaries: dict[str, dict[str, Any]],
+    eval_dir: str | Path | None = None,
+) -> Path:
+    """Merge per-policy summaries into ``summary.json`` of ``eval_dir`` (default the run's
+    ``eval/``)."""
+    folder = Path(run_dir) / EVAL_DIR if eval_dir is None else Path(eval_dir)
+    path = folder / SUMMARY_FILE
     old: dict[str, Any] = {}
     if path.exists():
         try:
@@ -460,12 +502,59 @@ def write_summary(run_dir: str | Path, summaries: dict[str, dict[str, Any]]) -> 
     return path
 
 
+def check_eval_dir(
+    run_dir: str | Path, out: str | Path, test_wind: WindSpec, option: str = "--out"
+) -> Path:
+    """Check, before any work, that ``out`` can receive the evaluation of the run
+    ``run_dir`` in the wind ``test_wind``: not the run's own ``eval/``, and new, empty, or an
+    earlier evaluation of the same run in the same wind (its :data:`EVAL_WIND_FILE` says
+    which). Raises :class:`~kitetow.runs.OutputError` naming ``option`` and ``out``."""
+    from kitetow.runs import OutputError, check_output_dir
+
+    run_dir, out = Path(run_dir), Path(out)
+    own = run_dir / EVAL_DIR
+    if out.resolve() == own.resolve():
+        raise OutputError(
+            f"{option} {out}: the run's own evaluation folder (its policies in the wind they "
+            "trained in); expected another folder for an evaluation in another wind"
+        )
+    record = out / EVAL_WIND_FILE
+    if not record.is_file():
+        return check_output_dir(out, option)
+    want = _wind_record(run_dir, test_wind.name, test_wind.config_for(load_run_config(run_dir)))
+    try:
+        have = json.loads(record.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        have = None
+    if have != want:
+        what = (
+            f"run {have.get('run')} in wind {have.get('wind_name')!r}"
+            if isinstance(have, dict)
+            else "a damaged record"
+        )
+        raise OutputError(
+            f"{option} {out}: holds the evaluation of {what} ({EVAL_WIND_FILE}); expected a new "
+            f"folder, or an earlier evaluation of {run_dir} in wind {test_wind.name!r} to continue"
+        )
+    return out
+
+
+def _wind_record(run_dir: Path, name: str, config: Config) -> dict[str, Any]:
+    return {
+        "run": str(run_dir.resolve()),
+        "wind_name": name,
+        "wind": json.loads(wind_json(config)),
+    }
+
+
 def evaluate_run(
     run_dir: str | Path,
     policies: Sequence[str] = POLICY_NAMES,
     settings: EvalSettings | None = None,
     *,
     wind: Any = None,
+    test_wind: WindSpec | None = None,
+    eval_dir: str | Path | None = None,
     fit_method: FitMethod = "linear",
     refit: bool = False,
     progress_factory: Callable[[str], Callable[[int, int], None]] | None = None,
@@ -478,15 +567,40 @@ def evaluate_run(
     ``refit``) it is fitted first from the learned policy's evaluation (made if needed).
     ``source`` names where the policy files came from in errors (:func:`build_policy`).
 
+    **Another wind.** With ``test_wind``, the policies fly the same test episodes (same
+    seed, length and protocol) in that wind instead of the run's own, and the files go to
+    ``eval_dir`` (required, never the run's ``eval/``; see :func:`check_eval_dir`), which
+    also receives :data:`EVAL_WIND_FILE` (the run and the wind). ``distilled`` and ``mixed``
+    then need the run's distilled table (it is fitted only in the run's own wind).
+    ``wind`` is the source of the wind flown, if already built.
+
     Returns
     -------
     dict
-        Policy name -> evaluation dataset (also written to ``eval/``, with ``eval/summary.json``).
+        Policy name -> evaluation dataset (also written to ``eval/`` or ``eval_dir``, with
+        its ``summary.json``).
     """
     run_dir = Path(run_dir)
     say = log if log is not None else (lambda _m: None)
     config = load_run_config(run_dir)
     settings = EvalSettings.from_config(config) if settings is None else settings
+    wind_name = OWN_WIND
+    if test_wind is not None:
+        if eval_dir is None:
+            raise ValueError(
+                f"wind {test_wind.name!r}: an evaluation in another wind needs its own folder "
+                f"(eval_dir); {run_dir / EVAL_DIR} holds the run's own"
+            )
+        check_eval_dir(run_dir, eval_dir, test_wind, option="eval_dir")
+        config = test_wind.config_for(config)
+        wind_name = test_wind.name
+        if refit:
+            raise ValueError(
+                f"wind {test_wind.name!r}: the distilled table is refitted only in the run's own "
+                "wind (kitetow evaluate RUN -p distilled)"
+            )
+    elif eval_dir is not None:
+        raise ValueError("eval_dir: only with test_wind (the run's own evaluation is in eval/)")
     deep = config.deeprl is not None
     if deep:
         for spec in policies:
@@ -521,7 +635,10 @@ def evaluate_run(
 
     def run(policy: Policy | DeepPolicy) -> xr.Dataset:
         prog = progress_factory(policy.name) if progress_factory is not None else None
-        ds = evaluate_policy(run_dir, policy, settings, config=config, wind=wind, progress=prog)
+        ds = evaluate_policy(
+            run_dir, policy, settings, config=config, wind=wind, progress=prog,
+            eval_dir=eval_dir, wind_name=wind_name,
+        )  # fmt: skip
         s = summary(ds)
         say(
             f"{policy.name}: median {s['distance_median_m']:.0f} m, mean "
@@ -536,6 +653,19 @@ def evaluate_run(
     if "learned" in policies:
         learned()  # the model (or Q table) is read before the first evaluation too
     need_table = any(p in ("distilled", "mixed") for p in policies)
+    if need_table and distilled is None and test_wind is not None:
+        raise ValueError(
+            f"{run_dir}: policies 'distilled' and 'mixed' in wind {test_wind.name!r} need the "
+            f"run's distilled table ({DISTILLED_TOML}), fitted in its own wind: run kitetow "
+            "evaluate RUN -p distilled first"
+        )
+    if eval_dir is not None:
+        folder = Path(eval_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / EVAL_WIND_FILE).write_text(
+            json.dumps(_wind_record(run_dir, wind_name, config), indent=2) + "\n",
+            encoding="utf-8",
+        )
     if need_table and distilled is None:
         out["learned"] = run(learned())
         distilled = fit_from_evaluation(out["learned"], method=fit_method)
@@ -546,5 +676,5 @@ def evaluate_run(
         if pol.name in out:
             continue
         out[pol.name] = run(pol)
-    write_summary(run_dir, {k: summary(v) for k, v in out.items()})
+    write_summary(run_dir, {k: summary(v) for k, v in out.items()}, eval_dir)
     return out

@@ -1,5 +1,6 @@
 """``kitetow evaluate``, ``kitetow distill`` and ``kitetow analyze``: test episodes of a trained
-run, the distilled table, and figures + report (logic in :mod:`kitetow.analysis`)."""
+run (in its own wind or another), the distilled table, and figures + report (logic in
+:mod:`kitetow.analysis`)."""
 
 from __future__ import annotations
 
@@ -53,6 +54,20 @@ def evaluate_cmd(
     method: Annotated[
         str, typer.Option(help="fit of the distilled table if none exists: linear | mean | mode")
     ] = "linear",
+    wind: Annotated[
+        str | None,
+        typer.Option(
+            help="fly in another wind: a kind with its defaults (constant, linear, log, "
+            "lognoise, ...) or a TOML file with a [wind] table (e.g. another run's config.toml); "
+            "needs --out"
+        ),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            help="folder of the evaluation in --wind (never RUN/eval; needed with --wind)"
+        ),
+    ] = None,
     progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
 ) -> None:
     """Greedy rollouts of a trained run on test episodes; writes RUN/eval/<policy>.nc.
@@ -60,10 +75,13 @@ def evaluate_cmd(
     Every policy sees the same test episodes (same seed). In a deep-RL run, 'learned' is its
     model (predict, deterministic) on those episodes; 'mixed' needs a Q table. Per episode: distance along x, path
     length, crash flag and time, mean traction power; per decision the observation and action;
-    a decimated trajectory. Ctrl-C stops (files already written are kept).
+    a decimated trajectory. With --wind W --out DIR the same test episodes are flown in the
+    wind W and written to DIR (with DIR/wind.json, the run and the wind). Ctrl-C stops (files
+    already written are kept).
     """
-    from kitetow.analysis.evaluation import EvalSettings, evaluate_run
+    from kitetow.analysis.evaluation import EvalSettings, check_eval_dir, evaluate_run
     from kitetow.analysis.reproduce import Reporter
+    from kitetow.config.wind_spec import WindSpec
     from kitetow.rl.evaluate import summary
     from kitetow.runs import load_run_config
 
@@ -83,6 +101,18 @@ def evaluate_cmd(
         every,
         switch_time,
     )
+    test_wind = None
+    if wind is not None:
+        test_wind = WindSpec.parse(wind, "--wind")
+        test_wind.config_for(cfg)  # the table is checked before the --out folder
+        if out is None:
+            fail(
+                f"--wind {wind}: give --out DIR for the evaluation in another wind "
+                f"({run / 'eval'} holds the run's own)"
+            )
+        check_eval_dir(run, out, test_wind, "--out")
+    elif out is not None:
+        fail(f"--out {out}: only with --wind (the run's own evaluation is written to RUN/eval)")
     console.print(
         "loading the evaluation kernels (compiled on the first run after an install, ~15 s) ..."
     )
@@ -90,12 +120,13 @@ def evaluate_cmd(
         with rep.bars() as factory:
             evals = evaluate_run(
                 run, names, settings, fit_method=cast(Any, method), progress_factory=factory,
-                log=printer(console), source="--policy",
+                log=printer(console), source="--policy", test_wind=test_wind, eval_dir=out,
             )  # fmt: skip
     except KeyboardInterrupt:
         console.print("interrupted", style="yellow")
         raise typer.Exit(130) from None
-    tab = Table(title=f"{settings.episodes} test episodes of {settings.duration:g} s")
+    where = "" if test_wind is None else f" in wind {test_wind.name}"
+    tab = Table(title=f"{settings.episodes} test episodes of {settings.duration:g} s{where}")
     for col in ("policy", "median [m]", "mean [m]", "Q1-Q3 [m]", "crashes", "power [W]"):
         tab.add_column(col)
     for name, ds in evals.items():
@@ -106,7 +137,8 @@ def evaluate_cmd(
             f"{s['crashes']}/{s['episodes']}", f"{s['mean_power_W']:.0f}",
         )  # fmt: skip
     Console().print(tab)
-    console.print(f"files: {run / 'eval'}", markup=False, highlight=False, soft_wrap=True)
+    folder = run / "eval" if out is None else out
+    console.print(f"files: {folder}", markup=False, highlight=False, soft_wrap=True)
 
 
 def distill_cmd(

@@ -91,6 +91,8 @@ __all__ = [
     "dump_config",
     "load_config",
     "parse_config",
+    "read_toml",
+    "resolve_paths_in",
 ]
 
 
@@ -211,6 +213,16 @@ def load_config(path: str | Path, *, resolve_paths: bool = False) -> Config:
     elsewhere (the command line always does this). Without it the names are kept as written.
     """
     path = Path(path)
+    data = read_toml(path)
+    if resolve_paths:
+        data = resolve_paths_in(data, path.resolve().parent)
+    return parse_config(data, source=path)
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The tables of the TOML configuration file ``path`` (not validated); a
+    :class:`ConfigError` naming the file when it cannot be read or is not TOML."""
+    path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as err:
@@ -221,19 +233,18 @@ def load_config(path: str | Path, *, resolve_paths: bool = False) -> Config:
     except OSError as err:
         raise ConfigError(f"{path}: cannot read configuration file ({err.strerror})") from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from None
-    if resolve_paths:
-        data = _resolve_paths(data, path.resolve().parent)
-    return parse_config(data, source=path)
 
 
 #: Keys whose values are file names (relative names are relative to the configuration file).
 PATH_KEYS: tuple[tuple[str, str], ...] = (("wind", "path"), ("sarsa", "q_init_path"))
 
 
-def _resolve_paths(data: dict[str, Any], base: Path) -> dict[str, Any]:
+def resolve_paths_in(data: dict[str, Any], base: Path) -> dict[str, Any]:
+    """``data`` (parsed TOML) with the relative file names of :data:`PATH_KEYS` made absolute
+    against the folder ``base``."""
     out = dict(data)
     for section, key in PATH_KEYS:
         sec = out.get(section)
