@@ -1,7 +1,8 @@
-"""Policies flown in other winds (``kitetow evaluate --wind``)."""
+"""Policies flown in other winds (``kitetow evaluate --wind``) and the generalization matrix."""
 
 from __future__ import annotations
 
+import csv
 import json
 import re
 from pathlib import Path
@@ -11,6 +12,7 @@ import pytest
 import xarray as xr
 from typer.testing import CliRunner
 
+from kitetow.analysis import generalize
 from kitetow.analysis.evaluation import (
     EVAL_WIND_FILE,
     OWN_WIND,
@@ -19,6 +21,7 @@ from kitetow.analysis.evaluation import (
     evaluate_run,
     learned_q,
 )
+from kitetow.analysis.generalize import MATRIX_COLUMNS, generalization_matrix
 from kitetow.cli import app
 from kitetow.config import ConfigError, parse_config
 from kitetow.config.wind_spec import WindSpec
@@ -139,3 +142,80 @@ def test_wind_spec_files_are_validated_as_a_wind_section(tmp_path: Path) -> None
         WindSpec.parse(str(bad))
     with pytest.raises(ConfigError, match="--wind 'storm': not a wind kind"):
         WindSpec.parse("storm")
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, encoding="utf-8", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_matrix_one_row_per_pair_and_resumes(
+    runs: list[Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[wind]\nkind = 'gridded'\npath = 'missing.nc'\n")
+    winds = ["linear", str(runs[1] / "config.toml"), str(broken)]
+    out = tmp_path / "matrix"
+    cli = ["generalize", *map(str, runs), "--out", str(out), "--episodes", "2", "--seed", "3"]
+    for w in winds:
+        cli += ["--wind", w]
+    # Ctrl-C at the third cell: the CLI stops with 130 and keeps the cells already evaluated
+    real, calls = generalize.evaluate_run, []
+
+    def interrupted(*args: object, **kw: object) -> object:
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(generalize, "evaluate_run", interrupted)
+    code, text = _cli(*cli)
+    assert code == 130, text
+    assert "the same command continues" in text
+    done = sorted(out.glob("cells/*/*/learned.nc"))
+    assert len(done) == 2
+    stamps = {p: p.stat().st_mtime_ns for p in done}
+    monkeypatch.setattr(generalize, "evaluate_run", real)
+    # the same command continues: the two cells are reused, the broken wind has no result
+    code, text = _cli(*cli)
+    assert code == 2, text
+    assert "2 of 6 cells have no result" in text
+    assert {p: p.stat().st_mtime_ns for p in done} == stamps
+    rows = _rows(out / "generalization.csv")
+    assert list(rows[0]) == list(MATRIX_COLUMNS)
+    assert len(rows) == 6
+    assert {(r["train_run"], r["test_wind"]) for r in rows} == {
+        (r, w) for r in ("calm", "shear") for w in ("linear", "shear", "broken")
+    }
+    for r in rows:
+        if r["test_wind"] == "broken":
+            assert r["error"].startswith("wind 'broken'")
+            assert "missing.nc" in r["error"]
+            assert r["distance_median_m"] == ""
+        else:
+            assert r["error"] == ""
+            assert r["episodes"] == "2"
+            assert r["seed"] == "3"
+            assert float(r["distance_q1_m"]) <= float(r["distance_median_m"])
+            assert float(r["distance_median_m"]) <= float(r["distance_q3_m"])
+            assert int(r["crashes"]) <= 2
+            assert float(r["mean_height_m"]) > 0
+    same = {(r["train_run"], r["test_wind"]): r["same_wind"] for r in rows}
+    assert same[("shear", "shear")] == "True"
+    assert same[("calm", "shear")] == "False"
+    assert rows[0]["train_wind"].startswith("constant")
+    for name in ("generalization.md", "generalization.png", "generalization.pdf"):
+        assert (out / name).is_file()
+    assert "| calm |" in (out / "generalization.md").read_text()
+    # from Python: the same matrix, every cell reused
+    res = generalization_matrix(runs, [WindSpec.parse(w) for w in winds], out, episodes=2, seed=3)
+    assert len(res.rows) == 6
+    assert len(res.failed) == 2
+    assert {p: p.stat().st_mtime_ns for p in done} == stamps
+    # a cell of the matrix is a folder of kitetow evaluate --wind
+    cell = load_evaluation(out / "cells" / "calm" / "linear" / "learned.nc")
+    alone = evaluate_run(
+        runs[0], ["learned"], EvalSettings(episodes=2, duration=10.0, seed=3),
+        test_wind=WindSpec.parse("linear"), eval_dir=tmp_path / "alone",
+    )["learned"]  # fmt: skip
+    _assert_same_flights(cell, alone)

@@ -20,6 +20,8 @@ data (arrays, datasets, tables) and returns a :class:`matplotlib.figure.Figure`;
 * :func:`distilled_rule_figure`: the distilled rule as arrows over the (psi, beta) grid, next to
   the learned policy's greedy moves (Fig. 4b);
 * :func:`distance_boxplot_figure`: distances per policy, medians, means and quartiles (Fig. 4c);
+* :func:`generalization_figure`: median distance and crashes of trained runs in other winds
+  (a heat map, one row per run and one column per wind);
 * :func:`occupancy_figure`: marginal visit frequencies of alpha, psi, beta (spec 4.2);
 * :func:`wind_figure`: mean and rms profiles of the flow and a vertical slice of u.
 """
@@ -29,6 +31,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import matplotlib
 import numpy as np
 import xarray as xr
 from matplotlib.colors import LogNorm
@@ -371,6 +374,55 @@ def distance_boxplot_figure(
     return fig
 
 
+def generalization_figure(
+    median_m: ArrayLike,
+    crashes: ArrayLike,
+    episodes: ArrayLike,
+    train_labels: Sequence[str],
+    test_labels: Sequence[str],
+    *,
+    duration: float | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Heat map of a generalization matrix: one row per trained run, one column per test wind,
+    the median distance [km] in colour and each cell annotated with its median and its crashes
+    ("3/20 crashes"); a cell without a result (NaN median, e.g. its wind could not be built)
+    is grey and marked "no result".
+
+    ``median_m`` [m], ``crashes`` [-] and ``episodes`` [-] have shape (runs, winds)."""
+    med = np.asarray(median_m, dtype=np.float64) / 1000.0
+    crash = np.asarray(crashes)
+    n_ep = np.asarray(episodes)
+    n_r, n_c = med.shape
+    fig = Figure(figsize=(2.0 + 1.7 * n_c, 1.6 + 0.75 * n_r), layout="constrained")
+    ax = fig.add_subplot()
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")
+    shown = np.ma.masked_invalid(med)
+    lo = float(shown.min()) if shown.count() else 0.0
+    hi = float(shown.max()) if shown.count() else 1.0
+    im = ax.imshow(shown, cmap=cmap, aspect="auto", vmin=lo, vmax=hi if hi > lo else lo + 1e-3)
+    for i in range(n_r):
+        for j in range(n_c):
+            if not np.isfinite(med[i, j]):
+                ax.text(j, i, "no result", ha="center", va="center", fontsize=8)
+                continue
+            level = (med[i, j] - lo) / (hi - lo) if hi > lo else 0.5
+            ax.text(
+                j, i, f"{med[i, j]:.2f} km\n{int(crash[i, j])}/{int(n_ep[i, j])} crashes",
+                ha="center", va="center", fontsize=8, color="black" if level > 0.6 else "white",
+            )  # fmt: skip
+    ax.set_xticks(range(n_c), list(test_labels), rotation=20, ha="right")
+    ax.set_yticks(range(n_r), list(train_labels))
+    ax.set_xlabel("test wind")
+    ax.set_ylabel("trained run (training wind)")
+    lab = "median distance along x [km]"
+    if duration is not None:
+        lab = f"median distance in {duration:g} s [km]"
+    fig.colorbar(im, ax=ax, label=lab)
+    ax.set_title(title or "learned policies in other winds")
+    return fig
+
+
 def occupancy_figure(
     occ: Mapping[str, Any],
     paper: Mapping[str, Mapping[float, float]] | None = None,
@@ -478,6 +530,7 @@ __all__: Sequence[str] = (
     "distance_boxplot_figure",
     "distilled_rule_figure",
     "flight_figure",
+    "generalization_figure",
     "grouped_learning_curves_figure",
     "learning_curve_figure",
     "moving_average",

@@ -1,6 +1,6 @@
-"""``kitetow evaluate``, ``kitetow distill`` and ``kitetow analyze``: test episodes of a trained
-run (in its own wind or another), the distilled table, and figures + report (logic in
-:mod:`kitetow.analysis`)."""
+"""``kitetow evaluate``, ``kitetow generalize``, ``kitetow distill`` and ``kitetow analyze``:
+test episodes of a trained run (in its own wind or another), the generalization matrix, the
+distilled table, and figures + report (logic in :mod:`kitetow.analysis`)."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ def evaluate_cmd(
         str | None,
         typer.Option(
             help="fly in another wind: a kind with its defaults (constant, linear, log, "
-            "lognoise, ...) or a TOML file with a [wind] table (e.g. another run's config.toml); "
+            "lognoise, ...) or a TOML file with a \\[wind] table (e.g. another run's config.toml); "
             "needs --out"
         ),
     ] = None,
@@ -203,8 +203,101 @@ def analyze_cmd(
         raise typer.Exit(130) from None
 
 
+def generalize_cmd(
+    runs: Annotated[
+        list[Path], typer.Argument(help="run directories (kitetow train or kitetow deeprl train)")
+    ],
+    wind: Annotated[
+        list[str],
+        typer.Option(
+            "--wind",
+            "-w",
+            help="a test wind: a kind with its defaults (constant, linear, log, lognoise, ...) "
+            "or a TOML file with a \\[wind] table (e.g. a run's config.toml); repeat for several",
+        ),
+    ],
+    out: Annotated[Path, typer.Option(help="output folder (new, or an earlier matrix)")],
+    policy: Annotated[
+        str, typer.Option("--policy", "-p", help="learned | distilled | mixed | random | fixed")
+    ] = "learned",
+    episodes: Annotated[
+        int | None, typer.Option(help="test episodes (default each run's evaluate.episodes) [-]")
+    ] = None,
+    length: Annotated[
+        float | None, typer.Option(help="test episode length (default evaluate.duration) \\[s]")
+    ] = None,
+    protocol: Annotated[str, typer.Option(help=_PROTOCOL_HELP)] = "random",
+    seed: Annotated[
+        int | None,
+        typer.Option(help="seed of the test episodes (default each run's seed + 1)"),
+    ] = None,
+    progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
+) -> None:
+    """Every run's policy in every wind: OUT/generalization.csv/.md and a heat map.
+
+    Each (run, wind) cell flies the run's test episodes (same seed in every wind) and is
+    stored in OUT/cells/RUN/WIND; the same command continues an interrupted matrix (cells
+    already evaluated are reused). Ctrl-C stops; a cell whose wind cannot be built has no
+    result and names the wind and the reason (exit code 2 after the table is written).
+    """
+    from kitetow.analysis.generalize import generalization_matrix, plan_matrix
+    from kitetow.config.wind_spec import WindSpec
+
+    if protocol not in ("random", "paper"):
+        fail(f"--protocol {protocol!r}: valid: random, paper")
+    if episodes is not None:
+        check_number("--episodes", episodes, ge=1)
+    if length is not None:
+        check_number("--length", length, gt=0, unit="s")
+    if seed is not None:
+        check_number("--seed", seed, ge=0)
+    specs = [WindSpec.parse(w, "--wind") for w in wind]
+    kw: dict[str, Any] = {
+        "policy": policy, "episodes": episodes, "duration": length, "seed": seed,
+        "protocol": cast(Any, protocol),
+    }  # fmt: skip
+    cells = plan_matrix(runs, specs, out, **kw)  # every check before the first kernel
+    console.print(
+        f"{len(cells)} cells ({len(runs)} runs x {len(specs)} winds); loading the evaluation "
+        "kernels (compiled on the first run after an install, ~15 s) ..."
+    )
+    try:
+        res = generalization_matrix(runs, specs, out, progress=progress, log=printer(console),
+                                    **kw)  # fmt: skip
+    except KeyboardInterrupt:
+        console.print(
+            "interrupted: the cells evaluated so far are kept; the same command continues",
+            style="yellow",
+        )
+        raise typer.Exit(130) from None
+    tab = Table(title=f"policy {policy} in other winds")
+    for col in ("run", "test wind", "median [m]", "Q1-Q3 [m]", "crashes", "height [m]"):
+        tab.add_column(col)
+    for r in res.rows:
+        if r["error"]:
+            tab.add_row(r["train_run"], r["test_wind"], "-", "-", "-", "-")
+            continue
+        tab.add_row(
+            r["train_run"], r["test_wind"], f"{r['distance_median_m']:.0f}",
+            f"{r['distance_q1_m']:.0f}-{r['distance_q3_m']:.0f}",
+            f"{r['crashes']}/{r['episodes']}", f"{r['mean_height_m']:.1f}",
+        )  # fmt: skip
+    Console().print(tab)
+    console.print(
+        f"table: {res.files['csv']}, {res.files['markdown']}; figure: {res.files['figure']}",
+        markup=False, highlight=False, soft_wrap=True,
+    )  # fmt: skip
+    if res.failed:
+        first = res.failed[0]
+        fail(
+            f"{len(res.failed)} of {len(res.rows)} cells have no result; "
+            f"{first['train_run']} in {first['error']}"
+        )
+
+
 def register(app: typer.Typer, wind_app: typer.Typer) -> None:
-    """Add ``evaluate``, ``distill`` and ``analyze`` to the CLI."""
+    """Add ``evaluate``, ``generalize``, ``distill`` and ``analyze`` to the CLI."""
     app.command("evaluate")(evaluate_cmd)
+    app.command("generalize")(generalize_cmd)
     app.command("distill")(distill_cmd)
     app.command("analyze")(analyze_cmd)
