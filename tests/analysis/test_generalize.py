@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,8 @@ from kitetow.runs import create_run, load_run_config, train_run
 from kitetow.wind import LinearWind, make_wind
 from tests.sweep.conftest import TINY
 
+#: The tiny gridded flow of the tests (a Couette flow).
+FLOW = Path(__file__).resolve().parents[1] / "data" / "couette_tiny.nc"
 #: Two test episodes of 10 s (the tiny runs' evaluate section).
 SETTINGS = EvalSettings(episodes=2, duration=10.0, seed=3)
 
@@ -116,6 +119,27 @@ def test_another_wind_flies_the_same_episodes_and_is_stored_apart(
         evaluate_run(run, ["learned"], SETTINGS, test_wind=spec)
     with pytest.raises(ValueError, match="the run's own evaluation folder"):
         evaluate_run(run, ["learned"], SETTINGS, test_wind=spec, eval_dir=run / "eval")
+
+
+def test_a_gridded_wind_from_a_file_beside_its_flow(runs: list[Path], tmp_path: Path) -> None:
+    """The mean profile of a gridded flow named by a relative path in a wind file."""
+    (tmp_path / "winds").mkdir()
+    shutil.copy(FLOW, tmp_path / "winds" / "flow.nc")
+    spec_file = tmp_path / "winds" / "couette-mean.toml"
+    spec_file.write_text("[wind]\nkind = 'gridded'\npath = 'flow.nc'\nfrozen_mean = true\n")
+    out = tmp_path / "out"
+    code, text = _cli(
+        "evaluate", str(runs[0]), "--episodes", "2", "--wind", str(spec_file), "--out", str(out)
+    )
+    assert code == 0, text
+    ds = load_evaluation(out / "learned.nc")
+    assert ds.attrs["wind_name"] == "couette-mean"
+    described = json.loads(ds.attrs["wind_json"])
+    assert described["kind"] == "gridded"
+    assert described["frozen_mean"] is True
+    section = json.loads(ds.attrs["wind_config_json"])
+    assert section["path"] == str(tmp_path / "winds" / "flow.nc")
+    assert section["z_max"] == 50.0  # "tether": the run's tether length
 
 
 def test_wind_spec_files_are_validated_as_a_wind_section(tmp_path: Path) -> None:
