@@ -30,7 +30,11 @@ def _register_env() -> None:
             vector_entry_point="kitetow.vector_env:KiteTowVectorEnv",
         )
     if "kitetow/KitePump-v0" not in registry:
-        register(id="kitetow/KitePump-v0", entry_point="kitetow.pump_env:KitePumpEnv")
+        register(
+            id="kitetow/KitePump-v0",
+            entry_point="kitetow.pump_env:KitePumpEnv",
+            vector_entry_point="kitetow.vector_env:KitePumpVectorEnv",
+        )
 
 
 _register_env()

@@ -1,8 +1,10 @@
 """The Gymnasium environment ``kitetow/KitePump-v0``: a pumping ground station generating power.
 
 A thin shell over the compiled pumping kernels (:mod:`kitetow.physics.pump`): every step is one
-compiled call (:func:`~kitetow.physics.pump.pump_decision`, through its fast entry point)
-integrating one decision interval; the observation is read from the state array.
+compiled call (:func:`pump_env_step`, through its fast entry point) of the pumping decision
+(:func:`~kitetow.physics.pump.pump_decision`) that also writes the observation, the reward and
+the info values into a result vector (``PV_*``); the vector environment
+(:class:`kitetow.vector_env.KitePumpVectorEnv`) calls the same kernels for N environments.
 
 >>> import gymnasium as gym
 >>> import kitetow  # registers the id
@@ -19,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from kitetow._jit import fast_entry
+from kitetow._jit import fast_entry, njit, njit_callee
 from kitetow._rng import seed_states
 from kitetow.config import Config, PumpConfig
 from kitetow.physics.layout import CRASHED, NONFINITE, RUNNING, STATUS_NAMES, TIME_LIMIT
@@ -60,10 +62,146 @@ PUMP_FEATURES: tuple[str, ...] = (
 )  # fmt: skip
 
 
+N_PUMP_OBS = len(PUMP_FEATURES)
+
+# ----------------------------------------------------------------------------- result vector
+# What a step or a reset reports (float64 entries): the observation (clipped, NaN -> 0), the
+# reward and the info values. Entries 0..N_PUMP_OBS-1 are the observation.
+PV_REWARD = N_PUMP_OBS  # reel energy / pump.reward_scale (0 if not finite) [kJ by default]
+PV_ENERGY = N_PUMP_OBS + 1  # reel energy of the decision [J]
+PV_MEAN_POWER = N_PUMP_OBS + 2  # mean reel power of the decision [W]
+PV_PEAK_TENSION = N_PUMP_OBS + 3  # peak tension of the decision [N]
+PV_TIME = N_PUMP_OBS + 4  # time since the start of the episode [s]
+PV_WORK = N_PUMP_OBS + 5  # reel work of the episode [J]
+PV_LENGTH = N_PUMP_OBS + 6  # tether length [m]
+PV_REEL_SPEED = N_PUMP_OBS + 7  # reel speed [m/s]
+PV_HEIGHT = N_PUMP_OBS + 8  # kite height [m]
+N_PV = N_PUMP_OBS + 9
+
+#: The float ``info`` keys of a step and of a reset (the same keys) and their ``PV_*`` entry;
+#: ``info["status"]`` is the one non-float key.
+PUMP_INFO_FLOATS: tuple[tuple[str, int], ...] = (
+    ("time", PV_TIME), ("energy", PV_ENERGY), ("reel_work", PV_WORK),
+    ("mean_power", PV_MEAN_POWER), ("peak_tension", PV_PEAK_TENSION),
+    ("tether_length", PV_LENGTH), ("reel_speed", PV_REEL_SPEED), ("kite_height", PV_HEIGHT),
+)  # fmt: skip
+
+
+@njit_callee
+def pump_result(
+    s: np.ndarray,
+    pp: Any,
+    alpha: np.ndarray,
+    psi: np.ndarray,
+    out: np.ndarray,
+    beta: float,
+    low: np.ndarray,
+    high: np.ndarray,
+    scale: float,
+    res: np.ndarray,
+) -> None:
+    """Write the observation (:data:`PUMP_FEATURES`, NaN -> 0, clipped to [low, high]), the
+    reward (reel energy / ``scale``, 0 if not finite) and the info values of the state ``s``
+    and the decision output ``out`` into ``res`` (``PV_*``); ``beta`` [rad]."""
+    res[0], res[1], res[2] = s[Q_KX], s[Q_KY], s[Q_KZ]
+    res[3], res[4], res[5] = s[Q_KVX], s[Q_KVY], s[Q_KVZ]
+    res[6], res[7], res[8] = s[Q_L], s[Q_VR], s[Q_TENSION]
+    res[9], res[10], res[11] = alpha[int(s[Q_IALPHA])], psi[int(s[Q_IPSI])], beta
+    for j in range(N_PUMP_OBS):
+        v = res[j]
+        if v != v:
+            v = 0.0
+        res[j] = min(max(v, low[j]), high[j])
+    energy = out[PO_ENERGY]
+    res[PV_REWARD] = energy / scale if np.isfinite(energy) else 0.0
+    res[PV_ENERGY] = energy
+    n = out[PO_N_STEPS]
+    res[PV_MEAN_POWER] = energy / (n * pp.dt) if n > 0 else 0.0
+    res[PV_PEAK_TENSION] = out[PO_T_MAX]
+    res[PV_TIME] = s[Q_T]
+    res[PV_WORK] = s[Q_WORK]
+    res[PV_LENGTH] = s[Q_L]
+    res[PV_REEL_SPEED] = s[Q_VR]
+    res[PV_HEIGHT] = s[Q_KZ]
+
+
+@njit
+def pump_env_step(
+    s: np.ndarray,
+    pp: Any,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    alpha: np.ndarray,
+    psi: np.ndarray,
+    action: int,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    wrng: np.ndarray,
+    out: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    scale: float,
+    res: np.ndarray,
+) -> int:
+    """One step of the environment: :func:`~kitetow.physics.pump.pump_decision` with
+    ``action`` (0..26), then :func:`pump_result`. Returns the status code."""
+    status = pump_decision(s, pp, cl, cd, psi, action, step, wind, wdata, wrng, out)
+    pump_result(s, pp, alpha, psi, out, out[PO_BETA], low, high, scale, res)
+    return status
+
+
+@njit
+def pump_env_reset(
+    s: np.ndarray,
+    pp: Any,
+    alpha: np.ndarray,
+    psi: np.ndarray,
+    start: np.ndarray,
+    i_alpha: int,
+    i_psi: int,
+    wind_t0: float,
+    out: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    scale: float,
+    res: np.ndarray,
+) -> None:
+    """Start an episode (:func:`~kitetow.physics.pump.pump_reset`; ``start`` = (L0 [m],
+    theta0, phi0 [rad])) with the drawn control indices and flow-time offset [s]; zero the
+    decision output and write the reset's results (beta 0) into ``res``."""
+    pump_reset(s, start[0], start[1], start[2], i_alpha, i_psi, wind_t0)
+    out[:] = 0.0
+    pump_result(s, pp, alpha, psi, out, 0.0, low, high, scale, res)
+
+
 def _grid_index(grid: tuple[float, ...], value: float | str, rng: np.random.Generator) -> int:
     if value == "random":
         return int(rng.integers(len(grid)))
     return int(np.argmin(np.abs(np.asarray(grid) - float(value))))
+
+
+def draw_start(
+    generator: np.random.Generator, config: Config, t_range: float
+) -> tuple[NDArray[np.uint64], int, int, float]:
+    """The random parts of an episode start, drawn from the env's ``np_random`` in this order:
+    the kernel stream (wind noise), the attack- and bank-angle indices (``config.initial``:
+    grid values or ``"random"``) and the flow-time offset in [0, ``t_range``) [s]."""
+    entropy = generator.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
+    wrng = seed_states(np.random.SeedSequence(entropy), 1)[0].copy()
+    ini = config.initial
+    ia = _grid_index(config.aero.alpha_deg, ini.alpha0_deg, generator)
+    ip = _grid_index(config.control.psi_deg, ini.psi0_deg, generator)
+    t0 = float(generator.uniform(0.0, t_range)) if t_range > 0 else 0.0
+    return wrng, ia, ip, t0
+
+
+def pump_info(res: NDArray[np.float64], status: int) -> dict[str, Any]:
+    """The ``info`` dict of a result vector (``PV_*``) and a status code."""
+    info: dict[str, Any] = {"status": STATUS_NAMES[status]}
+    for key, j in PUMP_INFO_FLOATS:
+        info[key] = float(res[j])
+    return info
 
 
 class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
@@ -156,27 +294,46 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         self._low = np.asarray(low, dtype=np.float32)
         self._high = np.asarray(high, dtype=np.float32)
         self.observation_space = spaces.Box(self._low, self._high, dtype=np.float32)
+        self._low64 = self._low.astype(np.float64)
+        self._high64 = self._high.astype(np.float64)
+        self._scale = float(self._pc.reward_scale)
+        ini = self._config.initial
+        self._start = np.array([self._pc.initial_length, ini.theta0_rad, ini.phi0_rad])
         self._s = np.zeros(N_PUMP_STATE)
         self._out = np.zeros(N_PUMP_OUT)
+        self._res = np.zeros(N_PV)
         self._wrng = seed_states(0, 1)[0].copy()
         self._wdata = tuple(self._wind.data)
         self._needs_reset = True
         self._bind_kernels()
 
     def _bind_kernels(self) -> None:
-        """Compile (or load) :func:`pump_decision` for this wind and scheme; its entry point."""
+        """Compile (or load) :func:`pump_env_step` for this wind and scheme; its entry point."""
         self._step = get_pump_integrator(self._config.integrator.scheme)
-        s = np.zeros(N_PUMP_STATE)
-        pump_reset(s, self._pc.initial_length, self._config.initial.theta0_rad, 0.0, 0, 0, 0.0)
-        args = self._args(s, np.zeros(N_PUMP_OUT), seed_states(0, 1)[0].copy(), 4)
-        pump_decision(*args)
-        self._call = fast_entry(pump_decision, args)
+        s, out, res = np.zeros(N_PUMP_STATE), np.zeros(N_PUMP_OUT), np.zeros(N_PV)
+        self._reset_into(s, out, res, 0, 0, 0.0)
+        args = self.kernel_args(s, out, seed_states(0, 1)[0].copy(), 4, res)
+        pump_env_step(*args)
+        self._call = fast_entry(pump_env_step, args)
 
-    def _args(self, s: np.ndarray, out: np.ndarray, wrng: np.ndarray, a: int) -> tuple[Any, ...]:
+    def kernel_args(
+        self, s: np.ndarray, out: np.ndarray, wrng: np.ndarray, a: int, res: np.ndarray
+    ) -> tuple[Any, ...]:
+        """The arguments of :func:`pump_env_step` for state ``s``, decision output ``out``,
+        kernel stream ``wrng``, action ``a`` and result vector ``res``."""
         pa = self._pa
         return (
-            s, pa.pp, pa.cl, pa.cd, pa.psi, a, self._step, self._wind.kernel, self._wdata, wrng,
-            out,
+            s, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, self._step, self._wind.kernel,
+            self._wdata, wrng, out, self._low64, self._high64, self._scale, res,
+        )  # fmt: skip
+
+    def _reset_into(
+        self, s: np.ndarray, out: np.ndarray, res: np.ndarray, ia: int, ip: int, t0: float
+    ) -> None:
+        pa = self._pa
+        pump_env_reset(
+            s, pa.pp, pa.alpha, pa.psi, self._start, ia, ip, t0, out, self._low64, self._high64,
+            self._scale, res,
         )  # fmt: skip
 
     def __getstate__(self) -> dict[str, Any]:
@@ -200,50 +357,33 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         return self._pa
 
     @property
+    def wind(self) -> WindSource:
+        """The wind source."""
+        return self._wind
+
+    @property
+    def kernel_constants(self) -> tuple[Any, ...]:
+        """What every call of :func:`pump_env_step` / :func:`pump_env_reset` shares besides
+        the tables of :attr:`arrays`: (start = (L0 [m], theta0, phi0 [rad]), the observation
+        bounds low, high as float64, the reward scale [J])."""
+        return self._start, self._low64, self._high64, self._scale
+
+    @property
     def state(self) -> NDArray[np.float64]:
         """A copy of the physics state (``Q_*`` of :mod:`kitetow.physics.pump`)."""
         return self._s.copy()
-
-    def _observation(self, beta: float) -> NDArray[np.float32]:
-        s, pa = self._s, self._pa
-        v = (
-            s[Q_KX], s[Q_KY], s[Q_KZ], s[Q_KVX], s[Q_KVY], s[Q_KVZ], s[Q_L], s[Q_VR],
-            s[Q_TENSION], pa.alpha[int(s[Q_IALPHA])], pa.psi[int(s[Q_IPSI])], beta,
-        )  # fmt: skip
-        obs = np.nan_to_num(np.asarray(v, dtype=np.float64), nan=0.0)
-        return np.clip(obs, self._low, self._high).astype(np.float32)
-
-    def _info(self, status: int) -> dict[str, Any]:
-        s, out = self._s, self._out
-        n = out[PO_N_STEPS]
-        return {
-            "status": STATUS_NAMES[status],
-            "time": float(s[Q_T]),
-            "energy": float(out[PO_ENERGY]),
-            "reel_work": float(s[Q_WORK]),
-            "mean_power": float(out[PO_ENERGY] / (n * self._pa.pp.dt)) if n > 0 else 0.0,
-            "peak_tension": float(out[PO_T_MAX]),
-            "tether_length": float(s[Q_L]),
-            "reel_speed": float(s[Q_VR]),
-            "kite_height": float(s[Q_KZ]),
-        }
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Start an episode at rest (class docstring, Starting State)."""
         super().reset(seed=seed)
-        entropy = self.np_random.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
-        self._wrng[:] = seed_states(np.random.SeedSequence(entropy), 1)[0]
-        ini, cfg = self._config.initial, self._config
-        ia = _grid_index(cfg.aero.alpha_deg, ini.alpha0_deg, self.np_random)
-        ip = _grid_index(cfg.control.psi_deg, ini.psi0_deg, self.np_random)
         t_range = float(self._wind.time_offset_range)
-        t0 = float(self.np_random.uniform(0.0, t_range)) if t_range > 0 else 0.0
-        pump_reset(self._s, self._pc.initial_length, ini.theta0_rad, ini.phi0_rad, ia, ip, t0)
-        self._out[:] = 0.0
+        wrng, ia, ip, t0 = draw_start(self.np_random, self._config, t_range)
+        self._wrng[:] = wrng
+        self._reset_into(self._s, self._out, self._res, ia, ip, t0)
         self._needs_reset = False
-        return self._observation(0.0), self._info(RUNNING)
+        return self._res[:N_PUMP_OBS].astype(np.float32), pump_info(self._res, RUNNING)
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """Apply ``action`` (0..26) and integrate one decision interval."""
@@ -251,21 +391,20 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
             raise gym.error.ResetNeeded("call reset() before step() (the episode has ended)")
         if not self.action_space.contains(action):
             raise ValueError(f"action = {action!r}: expected an integer in 0..{N_PUMP_ACTIONS - 1}")
-        pa = self._pa
+        pa, res = self._pa, self._res
         status = self._call(
-            self._s, pa.pp, pa.cl, pa.cd, pa.psi, int(action), self._step, self._wind.kernel,
-            self._wdata, self._wrng, self._out,
+            self._s, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, int(action), self._step,
+            self._wind.kernel, self._wdata, self._wrng, self._out, self._low64, self._high64,
+            self._scale, res,
         )  # fmt: skip
         terminated = status in (CRASHED, NONFINITE)
         truncated = status == TIME_LIMIT
         if status != RUNNING:
             self._needs_reset = True
-        energy = float(self._out[PO_ENERGY])
-        reward = energy / self._pc.reward_scale if math.isfinite(energy) else 0.0
         return (
-            self._observation(float(self._out[PO_BETA])),
-            reward,
+            res[:N_PUMP_OBS].astype(np.float32),
+            float(res[PV_REWARD]),
             terminated,
             truncated,
-            self._info(status),
+            pump_info(res, status),
         )

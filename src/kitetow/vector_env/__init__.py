@@ -25,29 +25,40 @@ previous episode starts (so the compiled step can restart the environment by its
 >>> obs, info = envs.reset(seed=0)
 >>> obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
 
-Modules: ``kernels`` (the compiled step, the modes) and ``environment``
-(:class:`KiteTowVectorEnv`); ``sb3`` is the stable-baselines3 ``VecEnv`` on it. This package
-re-exports the names of the first two.
+The pumping task has its vector environment too: :class:`KitePumpVectorEnv`
+(``gym.make_vec("kitetow/KitePump-v0", num_envs=N, vectorization_mode="vector_entry_point")``),
+N copies of ``kitetow/KitePump-v0`` stepped through the single environment's compiled step.
+
+Modules: ``kernels`` (the compiled steps, the modes), ``base`` (:class:`CompiledVectorEnv`:
+seeding, reset masks, autoreset, final observations, shared by both tasks), ``environment``
+(:class:`KiteTowVectorEnv`) and ``pump`` (:class:`KitePumpVectorEnv`); ``sb3`` is the
+stable-baselines3 ``VecEnv`` on them. This package re-exports the names of the first four.
 """
 
 from __future__ import annotations
 
+from kitetow.vector_env.base import CompiledVectorEnv
 from kitetow.vector_env.environment import KiteTowVectorEnv
 from kitetow.vector_env.kernels import (
     BATCH_MIN_ENVS,
     MODE_IDLE,
     MODE_RESET,
     MODE_STEP,
+    pump_vector_step,
     vector_step,
     vector_step_batch,
 )
+from kitetow.vector_env.pump import KitePumpVectorEnv
 
 __all__ = [
     "BATCH_MIN_ENVS",
     "MODE_IDLE",
     "MODE_RESET",
     "MODE_STEP",
+    "CompiledVectorEnv",
+    "KitePumpVectorEnv",
     "KiteTowVectorEnv",
+    "pump_vector_step",
     "vector_step",
     "vector_step_batch",
 ]

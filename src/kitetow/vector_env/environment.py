@@ -4,17 +4,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
+from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
-from kitetow._jit import fast_entry
 from kitetow._rng import seed_states
 from kitetow.config import Config
 from kitetow.env import (
@@ -32,25 +28,16 @@ from kitetow.env import (
     kernel_stream,
     reset_result,
 )
-from kitetow.physics.layout import (
-    CRASHED,
-    N_OUT,
-    N_STATE,
-    NONFINITE,
-    STATUS_NAMES,
-    TIME_LIMIT,
-)
+from kitetow.physics.layout import N_OUT, N_STATE
+from kitetow.vector_env.base import CompiledVectorEnv
 from kitetow.vector_env.kernels import (
     BATCH_MIN_ENVS,
     MODE_IDLE,
-    MODE_RESET,
-    MODE_STEP,
     vector_step,
     vector_step_batch,
 )
 from kitetow.wind import WindSource
 
-_STATUS_ARRAY = np.array([STATUS_NAMES[k] for k in sorted(STATUS_NAMES)], dtype=object)
 _RESET_KEYS = dict(RESET_INFO_FLOATS)
 _STEP_KEYS = dict(STEP_INFO_FLOATS)
 # info keys of steps and resets alike, of steps only, of resets only (name, V_* entry)
@@ -60,7 +47,7 @@ _RESET_ONLY_KEYS = tuple((k, j) for k, j in RESET_INFO_FLOATS if k not in _STEP_
 
 
 # ----------------------------------------------------------------------------- the env
-class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
+class KiteTowVectorEnv(CompiledVectorEnv):
     """``num_envs`` copies of :class:`kitetow.env.KiteTowEnv` advanced by one compiled call.
 
     Spaces are the single environment's batched (``MultiDiscrete([792] * N)`` or
@@ -85,10 +72,10 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         render_mode: must be None (render single environments instead).
     """
 
-    metadata: dict[str, Any] = {  # noqa: RUF012
-        "render_modes": [],
-        "autoreset_mode": AutoresetMode.NEXT_STEP,
-    }
+    env_id = "kitetow/KiteTow-v0"
+    final_info_keys = ("status", "distance", "time", "vehicle_x", "vehicle_y", "reward_crash")
+    reset_info_keys = frozenset(k for k, _ in RESET_INFO_FLOATS) | {"status", "distance"}
+    _unpicklable = ("_integrator", "_kernel", "_hooks", "_wind_kernel", "_args")
 
     def __init__(
         self,
@@ -106,26 +93,6 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         batch: bool | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
-            raise ValueError(f"num_envs = {num_envs!r}: must be an integer >= 1")
-        if num_envs < 1:
-            raise ValueError(f"num_envs = {num_envs}: must be >= 1")
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError as err:
-            raise ValueError(
-                f"autoreset_mode = {autoreset_mode!r}: must be AutoresetMode.NEXT_STEP or "
-                "AutoresetMode.SAME_STEP"
-            ) from err
-        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ValueError(
-                f"autoreset_mode = {mode}: must be AutoresetMode.NEXT_STEP or SAME_STEP"
-            )
-        if render_mode is not None:
-            raise ValueError(
-                f"render_mode = {render_mode!r}: the vector environment does not render; "
-                "render a single kitetow/KiteTow-v0 instead"
-            )
         setup = EnvSetup.build(
             config,
             observation=observation,
@@ -137,23 +104,15 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
             speed_bound=speed_bound,
         )
         self._setup = setup
-        self.num_envs = int(num_envs)
-        self.render_mode = None
-        self.metadata = {
-            **self.metadata,
-            "autoreset_mode": mode,
-            "render_fps": 1.0 / setup.decision_interval,
-        }
-        self.autoreset_mode = mode
+        self._init_common(
+            num_envs, autoreset_mode, render_mode, setup.decision_interval,
+            setup.observation_space, setup.action_space,
+        )  # fmt: skip
         self.observation_mode = observation
         self.action_mode = action
         self.features = setup.features
         self.duration = setup.duration
         self.max_decisions = setup.max_decisions
-        self.single_observation_space = setup.observation_space
-        self.single_action_space = setup.action_space
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
 
         bw = setup.bundles.batch_wind
         if batch and bw is None:
@@ -167,7 +126,6 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         )
         #: True when the physics goes through the SIMD batch kernel.
         self.batch_physics = use_batch
-        self._set_wind_hooks()
 
         n = self.num_envs
         nf = len(setup.features)
@@ -185,9 +143,6 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         self._next_rng = self._wrng.copy()
         self._x0 = np.zeros(n)
         self._final_x0 = np.zeros(n)
-        self._gens: list[np.random.Generator | None] = [None] * n
-        self._autoreset = np.zeros(n, dtype=np.bool_)
-        self._started = False
         # the wind data as given (numba's parallel loop takes no tuples of floats, so not
         # physics.batch.batch_wind_data; the trainer's batch rounds do the same)
         self._wdata = tuple(setup.wind.data)
@@ -203,28 +158,12 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
             self.autoreset_mode == AutoresetMode.SAME_STEP, self._final_feats, self._final_res,
         )  # fmt: skip
 
-    def _bind_kernels(self) -> None:
-        """Compile (or load) the step kernel and take its entry point for these types."""
-        self._integrator = self._setup.bundles.step
-        kernel = vector_step_batch if self.batch_physics else vector_step
-        args = self._kernel_args()
-        saved = self._modes.copy()
-        self._modes[:] = MODE_IDLE  # a warm-up call that touches nothing
-        kernel(*args)
-        self._modes[:] = saved
-        self._kernel = fast_entry(kernel, args)
-        self._args = args  # every buffer is updated in place, so the tuple stays valid
+    def _kernel_function(self) -> Callable[..., Any]:
+        return vector_step_batch if self.batch_physics else vector_step
 
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        for key in ("_integrator", "_kernel", "_hooks", "_wind_kernel", "_args"):
-            state.pop(key, None)
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
+    def _prepare_kernels(self) -> None:
         self._set_wind_hooks()
-        self._bind_kernels()
+        self._integrator = self._setup.bundles.step
 
     def _set_wind_hooks(self) -> None:
         """The batch kernel's wind hooks and the wind function the step kernel receives."""
@@ -257,165 +196,45 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         """A copy of the applied (alpha, psi) of every environment [rad], shape (N, 2)."""
         return self._ctrl.copy()
 
-    # ------------------------------------------------------------------ seeding helpers
-    def _generator(self, i: int, seed: int | None) -> np.random.Generator:
-        """Environment i's Generator, seeded as ``gym.Env.reset(seed=seed)`` seeds np_random."""
-        gen = self._gens[i]
-        if seed is not None or gen is None:
-            gen, _ = seeding.np_random(seed)
-            self._gens[i] = gen
-        return gen
+    # ------------------------------------------------------------------ hooks of the base
+    def _start_env(self, i: int, gen: np.random.Generator, options: dict[str, Any]) -> None:
+        """Environment i's episode start (``options``: ``x0``, ``y0`` [m], ``alpha0_deg``,
+        ``psi0_deg``, ``wind_time_offset`` [s], as :meth:`kitetow.env.KiteTowEnv.reset`)."""
+        st = self._setup
+        self._wrng[i] = kernel_stream(gen)
+        x0, y0 = st.start_episode(self._s[i], self._wrng[i], options)
+        reset_result(
+            self._s[i], self._ctrl[i], x0, y0, st.phys, st.task, st.fb, self._feats[i],
+            self._res[i],
+        )  # fmt: skip
+        self._x0[i] = x0
+        self._next_rng[i] = kernel_stream(gen)
 
-    def _draw_next(self, indices: Any) -> None:
-        """Draw the kernel streams of the next episode start of environments ``indices``."""
-        for i in indices:
-            gen = self._gens[i]
-            assert gen is not None
-            self._next_rng[i] = kernel_stream(gen)
+    def _draw_next_env(self, i: int, gen: np.random.Generator) -> None:
+        self._next_rng[i] = kernel_stream(gen)
 
-    # ------------------------------------------------------------------ Gymnasium API
-    def _observations(self, feats: NDArray[np.float64], res: NDArray[np.float64]) -> Any:
+    def _rewards(self, res: NDArray[np.float64]) -> NDArray[np.float64]:
+        return res[:, V_REWARD] + res[:, V_PENALTY]
+
+    def _on_started(self, idx: NDArray[np.intp], res: NDArray[np.float64]) -> None:
+        self._x0[idx] = res[idx, V_X0]
+
+    def _observations(self, res: NDArray[np.float64], final: bool) -> Any:
         if self.observation_mode == "discrete":
             return res[:, V_OBS].astype(np.int64)
-        return feats.astype(np.float32)
+        return (self._final_feats if final else self._feats).astype(np.float32)
 
-    def reset(
-        self,
-        *,
-        seed: int | Sequence[int | None] | None = None,
-        options: dict[str, Any] | None = None,
-    ) -> tuple[Any, dict[str, Any]]:
-        """Start an episode in every environment (or those of ``options["reset_mask"]``).
-
-        ``seed``: None (continue each environment's generator; fresh entropy the first time),
-        an int (environment i gets ``seed + i``) or a sequence of N ints or Nones. ``options``
-        go to every environment as in :meth:`kitetow.env.KiteTowEnv.reset` (``x0``, ``y0``
-        [m], ``alpha0_deg``, ``psi0_deg``, ``wind_time_offset`` [s]), plus Gymnasium's
-        ``reset_mask`` (a bool array of shape (N,): reset only those).
-        """
-        n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-        elif isinstance(seed, Sequence):
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(
-                    f"seed: a list of seeds must have num_envs = {n} entries, got {len(seeds)}"
-                )
-        else:
-            raise ValueError(f"seed = {seed!r}: must be None, an int or a list of num_envs ints")
-        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
-            super().reset(seed=int(seed))
-        opts = dict(options or {})
-        mask = opts.pop("reset_mask", None)
-        if mask is None:
-            mask = np.ones(n, dtype=np.bool_)
-        else:
-            mask = np.asarray(mask)
-            if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
-                raise ValueError(
-                    f"options['reset_mask'] = {mask!r}: must be a bool array of shape ({n},) "
-                    "with at least one True"
-                )
-            if not self._started and not mask.all():
-                raise ValueError("options['reset_mask']: the first reset must reset every env")
-        st = self._setup
-        for i in np.flatnonzero(mask).tolist():
-            gen = self._generator(i, seeds[i])
-            self._wrng[i] = kernel_stream(gen)
-            x0, y0 = st.start_episode(self._s[i], self._wrng[i], opts)
-            reset_result(
-                self._s[i],
-                self._ctrl[i],
-                x0,
-                y0,
-                st.phys,
-                st.task,
-                st.fb,
-                self._feats[i],
-                self._res[i],
-            )
-            self._x0[i] = x0
-            self._next_rng[i] = kernel_stream(gen)
-        self._autoreset[mask] = False
-        self._started = True
-        res = self._res.copy()
-        none = np.zeros(n, dtype=np.bool_)
-        return self._observations(self._feats, res), self._info(res, self._status, none, mask)
-
-    def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
-        """Advance every environment by one decision (one compiled call); see the class."""
-        if not self._started:
-            raise gym.error.ResetNeeded("call reset() before step()")
-        self._set_actions(actions)
-        resetting = self._autoreset.copy()
-        modes = self._modes
-        modes[:] = MODE_STEP
-        modes[resetting] = MODE_RESET
-        self._kernel(*self._args)
-        status = self._status.copy()
-        res = self._res.copy()
-        terminated = (status == CRASHED) | (status == NONFINITE)
-        truncated = status == TIME_LIMIT
-        ended = terminated | truncated
-        reward = res[:, V_REWARD] + res[:, V_PENALTY]
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            started = resetting
-            self._autoreset = ended
-            info_extra: dict[str, Any] = {}
-        else:
-            started = ended
-            info_extra = self._final_entries(status, ended)
-            if ended.any():  # the ended rows of res hold the new episode's start
-                fin = self._final_res[ended]
-                reward[ended] = fin[:, V_REWARD] + fin[:, V_PENALTY]
-        idx = np.flatnonzero(started)
-        if idx.size:
-            self._x0[idx] = res[idx, V_X0]
-        info = self._info(res, status, ~started, started)
-        info.update(info_extra)
-        if idx.size:
-            self._draw_next(idx.tolist())
-        obs = self._observations(self._feats, res)
-        return obs, reward, terminated, truncated, info
-
-    def _final_entries(self, status: NDArray[np.int64], ended: NDArray[np.bool_]) -> dict[str, Any]:
-        """``final_obs`` and ``final_info`` (with masks) of the episodes that ended this step."""
-        if not ended.any():
-            return {}
-        final = self._final_res.copy()
-        none = np.zeros(self.num_envs, dtype=np.bool_)
-        final_info = self._info(final, status, ended, none)
-        fobs = np.full(self.num_envs, None, dtype=object)
-        obs_f = self._observations(self._final_feats, final)
-        for i in np.flatnonzero(ended).tolist():
-            # the single environment's own types: int (discrete) or a float32 array
-            fobs[i] = int(obs_f[i]) if self.observation_mode == "discrete" else obs_f[i]
-        return {
-            "final_obs": fobs,
-            "_final_obs": ended.copy(),
-            "final_info": final_info,
-            "_final_info": ended.copy(),
-        }
+    def _single_observation(self, obs: Any) -> Any:
+        # the single environment's own types: int (discrete) or a float32 array
+        return int(obs) if self.observation_mode == "discrete" else obs
 
     def _set_actions(self, actions: Any) -> None:
         """Check the batch of actions and write it into the kernels' float64 (N, 2) buffer."""
         n = self.num_envs
-        a = np.asarray(actions)
         if self.action_mode == "discrete":
-            if a.shape != (n,) or not (
-                np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.bool_)
-            ):
-                raise ValueError(
-                    f"actions: must be {n} integers in [0, 9) (shape ({n},)), got shape "
-                    f"{a.shape} dtype {a.dtype}"
-                )
-            if a.size and (a.min() < 0 or a.max() > 8):
-                raise ValueError(f"actions = {a}: every action must be in [0, 9)")
-            self._acts[:, 0] = a
+            self._acts[:, 0] = self._check_discrete(actions, 9)
             return
+        a = np.asarray(actions)
         if a.shape != (n, 2) or not np.issubdtype(a.dtype, np.number):
             raise ValueError(
                 f"actions: must be {n} rows of (alpha, psi) [rad] (shape ({n}, 2)), got shape "
@@ -441,18 +260,12 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
         e.g. time 0, into the same entries); keys of one kind only are masked to it; absent
         entries are 0 (None for ``status``), as :class:`gymnasium.vector.SyncVectorEnv` does.
         """
-        info: dict[str, Any] = {}
-        present = stepped | started
-        if not present.any():
-            return info
-        vals = res if present.all() else np.where(present[:, None], res, 0.0)
-        st = _STATUS_ARRAY[status]
-        st[started] = "running"
+        if not (stepped | started).any():
+            return {}
+        info, vals, present = self._info_status(res, status, stepped, started)
         dist = vals[:, V_VX] - self._x0
         if not present.all():
-            st[~present] = None
             dist[~present] = 0.0
-        info["status"], info["_status"] = st, present.copy()
         info["distance"], info["_distance"] = dist, present.copy()
         for key, j in _COMMON_KEYS:
             info[key], info["_" + key] = vals[:, j], present.copy()
@@ -465,9 +278,6 @@ class KiteTowVectorEnv(VectorEnv[Any, Any, Any]):
             for key, j in _RESET_ONLY_KEYS:
                 info[key], info["_" + key] = vals[:, j], started.copy()
         return info
-
-    def close_extras(self, **kwargs: Any) -> None:
-        """Nothing to release (no processes, no figures)."""
 
     def __repr__(self) -> str:
         return (

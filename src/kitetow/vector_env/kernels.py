@@ -1,6 +1,9 @@
-"""The compiled step of the vector environment: one call applies the N actions, integrates
-the N decisions (scalar kernel in parallel, or the SIMD batch kernel) and restarts the
-environments that must, with the kernels of :mod:`kitetow.env`.
+"""The compiled steps of the vector environments: one call applies the N actions, integrates
+the N decisions and restarts the environments that must. Towing (:func:`vector_step`,
+:func:`vector_step_batch`): the scalar kernel in parallel or the SIMD batch kernel, with the
+kernels of :mod:`kitetow.env`. Pumping (:func:`pump_vector_step`): the single pumping env's
+own compiled step and reset (:func:`kitetow.pump_env.pump_env_step`,
+:func:`~kitetow.pump_env.pump_env_reset`) for each environment, in parallel.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from kitetow.physics.layout import (
     P_N_SUB,
     RUNNING,
 )
+from kitetow.pump_env import pump_env_reset, pump_env_step
 from kitetow.rl.episode import reset_env
 
 #: Environments from which the physics goes through the SIMD batch kernel (as in the trainer:
@@ -196,3 +200,82 @@ def vector_step_batch(
             for k in range(m):
                 _finish(rows[k], same_step, env_s, ctrl, env_rng, next_rng, phys, task, fb, outs,
                         status, feats, res, final_feats, final_res)  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- pumping
+@njit_callee
+def _pump_restart(
+    i: int,
+    env_s: np.ndarray,
+    pp: Any,
+    alpha: np.ndarray,
+    psi: np.ndarray,
+    start: np.ndarray,
+    env_rng: np.ndarray,
+    next_rng: np.ndarray,
+    next_start: np.ndarray,
+    outs: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    scale: float,
+    res: np.ndarray,
+) -> None:
+    """Start a new episode in pumping environment ``i`` from its pre-drawn start: kernel
+    stream ``next_rng[i]``, ``next_start[i]`` = (alpha index, psi index, flow-time offset [s])."""
+    for j in range(env_rng.shape[1]):
+        env_rng[i, j] = next_rng[i, j]
+    pump_env_reset(
+        env_s[i], pp, alpha, psi, start, int(next_start[i, 0]), int(next_start[i, 1]),
+        next_start[i, 2], outs[i], low, high, scale, res[i],
+    )  # fmt: skip
+
+
+@njit_parallel
+def pump_vector_step(
+    env_s: np.ndarray,
+    acts: np.ndarray,
+    modes: np.ndarray,
+    pp: Any,
+    cl: np.ndarray,
+    cd: np.ndarray,
+    alpha: np.ndarray,
+    psi: np.ndarray,
+    start: np.ndarray,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    env_rng: np.ndarray,
+    next_rng: np.ndarray,
+    next_start: np.ndarray,
+    outs: np.ndarray,
+    status: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    scale: float,
+    res: np.ndarray,
+    same_step: bool,
+    final_res: np.ndarray,
+) -> None:
+    """One step of every pumping environment, in parallel over the environments.
+
+    Environment i: ``modes[i]`` = MODE_RESET starts a new episode (status RUNNING), MODE_STEP
+    takes the decision ``acts[i]`` (0..26) through :func:`kitetow.pump_env.pump_env_step` and
+    fills ``status[i]`` and ``res[i]`` (``PV_*``); with ``same_step`` an ended episode keeps
+    its last results in ``final_res[i]`` and restarts at once. Each environment touches only
+    its own rows, so the results do not depend on the number of threads.
+    """
+    for i in prange(env_s.shape[0]):
+        if modes[i] == MODE_RESET:
+            _pump_restart(i, env_s, pp, alpha, psi, start, env_rng, next_rng, next_start, outs,
+                          low, high, scale, res)  # fmt: skip
+            status[i] = RUNNING
+        elif modes[i] == MODE_STEP:
+            status[i] = pump_env_step(
+                env_s[i], pp, cl, cd, alpha, psi, acts[i], step, wind, wdata, env_rng[i],
+                outs[i], low, high, scale, res[i],
+            )  # fmt: skip
+            if same_step and status[i] != RUNNING:
+                for j in range(res.shape[1]):
+                    final_res[i, j] = res[i, j]
+                _pump_restart(i, env_s, pp, alpha, psi, start, env_rng, next_rng, next_start,
+                              outs, low, high, scale, res)  # fmt: skip

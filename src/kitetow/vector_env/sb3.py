@@ -1,7 +1,7 @@
-"""``KiteTowVecEnv``: a stable-baselines3 ``VecEnv`` directly over the compiled vector env.
+"""stable-baselines3 ``VecEnv`` s directly over the compiled vector envs of both tasks.
 
-No N Python environments: :class:`KiteTowVecEnv` drives one
-:class:`~kitetow.vector_env.KiteTowVectorEnv` in Gymnasium's same-step autoreset mode, which is
+No N Python environments: :class:`CompiledVecEnv` drives one compiled vector environment
+(:class:`~kitetow.vector_env.CompiledVectorEnv`) in Gymnasium's same-step autoreset mode, which is
 SB3's convention: ``step_wait`` returns the first observation of the new episode for an
 environment that finished, with the last one in ``infos[i]["terminal_observation"]`` and
 ``infos[i]["TimeLimit.truncated"]`` set for a time limit. Needs the ``deeprl`` extra
@@ -12,6 +12,9 @@ ImportError saying so.
 >>> from kitetow.vector_env.sb3 import KiteTowVecEnv       # doctest: +SKIP
 >>> venv = KiteTowVecEnv(64, observation="box", features=DEEP_FEATURES, action="box", seed=0)
 >>> PPO("MlpPolicy", venv, seed=0).learn(100_000)        # doctest: +SKIP
+
+:class:`KiteTowVecEnv` is the towing task's (:class:`~kitetow.vector_env.KiteTowVectorEnv`),
+:class:`KitePumpVecEnv` the pumping task's (:class:`~kitetow.vector_env.KitePumpVectorEnv`).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import numpy as np
 
 from kitetow.config import Config
 from kitetow.env import DEEP_FEATURES
-from kitetow.vector_env import KiteTowVectorEnv
+from kitetow.vector_env import CompiledVectorEnv, KitePumpVectorEnv, KiteTowVectorEnv
 
 try:
     from stable_baselines3.common.vec_env import VecEnv
@@ -33,45 +36,24 @@ except ImportError as err:  # pragma: no cover - exercised only without the extr
         "kitetow.vector_env.sb3 needs stable-baselines3: pip install 'kitetow[deeprl]'"
     ) from err
 
-#: The per-environment keys copied into ``infos[i]`` at an episode end (the last step's info).
-_FINAL_KEYS = ("status", "distance", "time", "vehicle_x", "vehicle_y", "reward_crash")
 
-
-class KiteTowVecEnv(VecEnv):
-    """stable-baselines3 ``VecEnv`` of ``num_envs`` kite environments in one compiled call.
-
-    Args:
-        num_envs: number of environments N [-].
-        config: the configuration (default ``Config()``).
-        seed: seed of the first reset (environment i gets ``seed + i``); None: fresh entropy.
-            ``seed()`` before a ``reset()`` sets it again, as for any SB3 ``VecEnv``.
-        **kwargs: the options of :class:`~kitetow.vector_env.KiteTowVectorEnv`
-            (``observation``, ``features``, ``action``, ``rate_limit``, ``wind``, ``duration``,
-            ``speed_bound``, ``batch``).
+class CompiledVecEnv(VecEnv):
+    """stable-baselines3 ``VecEnv`` over one compiled vector environment ``vector_env`` (made
+    in same-step autoreset mode); ``seed``: as for :class:`KiteTowVecEnv`.
 
     ``infos[i]`` always holds ``TimeLimit.truncated``; at the end of an episode also
-    ``terminal_observation`` and the last step's ``status``, ``distance`` [m], ``time`` [s],
-    ``vehicle_x``, ``vehicle_y`` [m] and ``reward_crash`` [m]. The underlying vector
-    environment is :attr:`vector_env`; :attr:`last_info` is its info of the last ``reset`` or
-    step (Gymnasium's dict of float64 arrays with ``_key`` masks; at an episode end the
-    ended environments' rows hold the new episode's reset info and ``final_info`` the last
-    step's), for consumers that need every step's values, e.g. the float64 reward terms
-    ``reward_decision`` and ``reward_crash`` [m].
+    ``terminal_observation`` and the last step's values of the vector env's
+    ``final_info_keys``. :attr:`last_info` is the vector env's info of the last ``reset`` or
+    step (Gymnasium's dict of float64 arrays with ``_key`` masks).
     """
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        config: Config | None = None,
-        *,
-        seed: int | None = None,
-        **kwargs: Any,
-    ) -> None:
-        if "autoreset_mode" in kwargs:
-            raise ValueError("autoreset_mode: KiteTowVecEnv always uses SB3's same-step reset")
-        self.vector_env = KiteTowVectorEnv(
-            num_envs, config, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **kwargs
-        )
+    def __init__(self, vector_env: CompiledVectorEnv, *, seed: int | None = None) -> None:
+        if vector_env.autoreset_mode != gym.vector.AutoresetMode.SAME_STEP:
+            raise ValueError(
+                f"{type(self).__name__}: the vector environment must use SB3's same-step reset "
+                "(autoreset_mode = AutoresetMode.SAME_STEP)"
+            )
+        self.vector_env = vector_env
         venv = self.vector_env
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         if seed is not None:
@@ -86,7 +68,9 @@ class KiteTowVecEnv(VecEnv):
         seed_arg: list[int | None] | None = None if all(s is None for s in seeds) else seeds
         options = self._options[0] if self._options and self._options[0] else None
         if any(o != self._options[0] for o in self._options):
-            raise ValueError("set_options: KiteTowVecEnv takes the same options for every env")
+            raise ValueError(
+                f"set_options: {type(self).__name__} takes the same options for every env"
+            )
         obs, info = self.vector_env.reset(seed=seed_arg, options=options)
         self.last_info = info
         self.reset_infos = _split_info(info, self.num_envs)
@@ -118,10 +102,12 @@ class KiteTowVecEnv(VecEnv):
                 d = infos[i]
                 d["TimeLimit.truncated"] = bool(time_limit[i])
                 d["terminal_observation"] = final_obs[i]
-                for key in _FINAL_KEYS:
+                for key in self.vector_env.final_info_keys:
                     d[key] = final_info[key][i]
                 self.reset_infos[i] = {
-                    k: v[i] for k, v in info.items() if not k.startswith("_") and k in _RESET
+                    k: v[i]
+                    for k, v in info.items()
+                    if not k.startswith("_") and k in self.vector_env.reset_info_keys
                 }
         return obs, reward.astype(np.float32), dones, infos
 
@@ -173,14 +159,6 @@ class KiteTowVecEnv(VecEnv):
         return [None for _ in range(self.num_envs)]
 
 
-_RESET = frozenset(
-    (
-        "status", "time", "vehicle_x", "vehicle_y", "x0", "y0", "distance", "vehicle_vx",
-        "vehicle_vy", "kite_height", "beta", "alpha", "psi", "wind_time_offset",
-    )
-)  # fmt: skip
-
-
 def _split_info(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
     """Gymnasium's dict of arrays as a list of per-environment dicts (present keys only)."""
     out: list[dict[str, Any]] = [{} for _ in range(n)]
@@ -194,4 +172,75 @@ def _split_info(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
     return out
 
 
-__all__ = ["DEEP_FEATURES", "KiteTowVecEnv"]
+def _no_autoreset_kwarg(name: str, kwargs: dict[str, Any]) -> None:
+    if "autoreset_mode" in kwargs:
+        raise ValueError(f"autoreset_mode: {name} always uses SB3's same-step reset")
+
+
+class KiteTowVecEnv(CompiledVecEnv):
+    """stable-baselines3 ``VecEnv`` of ``num_envs`` kite environments in one compiled call.
+
+    Args:
+        num_envs: number of environments N [-].
+        config: the configuration (default ``Config()``).
+        seed: seed of the first reset (environment i gets ``seed + i``); None: fresh entropy.
+            ``seed()`` before a ``reset()`` sets it again, as for any SB3 ``VecEnv``.
+        **kwargs: the options of :class:`~kitetow.vector_env.KiteTowVectorEnv`
+            (``observation``, ``features``, ``action``, ``rate_limit``, ``wind``, ``duration``,
+            ``speed_bound``, ``batch``).
+
+    ``infos[i]`` always holds ``TimeLimit.truncated``; at the end of an episode also
+    ``terminal_observation`` and the last step's ``status``, ``distance`` [m], ``time`` [s],
+    ``vehicle_x``, ``vehicle_y`` [m] and ``reward_crash`` [m]. The underlying vector
+    environment is :attr:`vector_env`; :attr:`last_info` is its info of the last ``reset`` or
+    step (at an episode end the ended environments' rows hold the new episode's reset info
+    and ``final_info`` the last step's), for consumers that need every step's values, e.g.
+    the float64 reward terms ``reward_decision`` and ``reward_crash`` [m].
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: Config | None = None,
+        *,
+        seed: int | None = None,
+        **kwargs: Any,
+    ) -> None:
+        _no_autoreset_kwarg(type(self).__name__, kwargs)
+        vector_env = KiteTowVectorEnv(
+            num_envs, config, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **kwargs
+        )
+        super().__init__(vector_env, seed=seed)
+
+
+class KitePumpVecEnv(CompiledVecEnv):
+    """stable-baselines3 ``VecEnv`` of ``num_envs`` pumping environments in one compiled call.
+
+    Args:
+        num_envs: number of environments N [-].
+        config: the configuration (default ``Config()``; its ``[pump]`` section).
+        seed: seed of the first reset (environment i gets ``seed + i``); None: fresh entropy.
+        **kwargs: the options of :class:`~kitetow.vector_env.KitePumpVectorEnv` (``wind``,
+            ``duration`` [s], ``speed_bound`` [m/s], ``tension_bound`` [N]).
+
+    At the end of an episode ``infos[i]`` holds ``terminal_observation`` and the last step's
+    ``status``, ``time`` [s], ``energy``, ``reel_work`` [J], ``mean_power`` [W],
+    ``peak_tension`` [N], ``tether_length`` [m], ``reel_speed`` [m/s], ``kite_height`` [m].
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: Config | None = None,
+        *,
+        seed: int | None = None,
+        **kwargs: Any,
+    ) -> None:
+        _no_autoreset_kwarg(type(self).__name__, kwargs)
+        vector_env = KitePumpVectorEnv(
+            num_envs, config, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **kwargs
+        )
+        super().__init__(vector_env, seed=seed)
+
+
+__all__ = ["DEEP_FEATURES", "CompiledVecEnv", "KitePumpVecEnv", "KiteTowVecEnv"]
