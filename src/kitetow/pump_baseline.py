@@ -19,16 +19,38 @@ reel-out / reel-in time split.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
 from numpy.typing import NDArray
 
+from kitetow._rng import seed_states
 from kitetow.config import Config, PumpConfig, load_config
-from kitetow.physics.layout import STATUS_NAMES
-from kitetow.physics.pump import Q_IALPHA, Q_IPSI, Q_L, REEL_HOLD, REEL_IN, REEL_OUT
-from kitetow.pump_env import KitePumpEnv
+from kitetow.physics.layout import RUNNING, STATUS_NAMES
+from kitetow.physics.pump import (
+    N_PUMP_OUT,
+    N_PUMP_STATE,
+    PO_ENERGY,
+    PO_T_MAX,
+    Q_IALPHA,
+    Q_IPSI,
+    Q_KVX,
+    Q_KVY,
+    Q_KVZ,
+    Q_KX,
+    Q_KY,
+    Q_KZ,
+    Q_L,
+    Q_T,
+    Q_TENSION,
+    Q_VR,
+    REEL_HOLD,
+    REEL_IN,
+    REEL_OUT,
+)
+from kitetow.pump_env import N_PUMP_OBS, N_PV, KitePumpEnv, pump_env_step, pump_result
 from kitetow.rl.pump_trainer import (
     FB_AMP,
     FB_GAIN,
@@ -39,12 +61,22 @@ from kitetow.rl.pump_trainer import (
     FB_SETTLE,
     FB_V_STALL,
     N_FB,
+    N_G,
+    N_REC,
+    REC_ACTION,
     REC_ENERGY,
     REC_L,
+    REC_REEL,
+    REC_SPEED,
     REC_T,
     REC_T_MAX,
+    REC_TENSION,
     REC_VR,
+    REC_X,
+    REC_Y,
+    REC_Z,
     PumpTrainer,
+    start_rollout,
 )
 from kitetow.wind.base import WindSource
 
@@ -298,3 +330,52 @@ def feedback_cycles(
     rec = trainer.rollout(feedback=ctl.as_array(), seed=seed, duration=duration)
     status = STATUS_NAMES[trainer.last_status]
     return record_cycles(rec, cfg.control.decision_interval, status), rec
+
+
+def fly_policy(
+    config: Config,
+    act: Callable[[NDArray[np.float32]], int],
+    *,
+    wind: WindSource | None = None,
+    duration: float | None = None,
+    seed: int = 0,
+) -> tuple[CycleStats, NDArray[np.float64]]:
+    """Fly ``act`` (the ``kitetow/KitePump-v0`` observation -> an action 0..26, e.g. a deep
+    policy) for one episode of ``config``: the episode of :meth:`PumpTrainer.rollout` with the
+    same ``seed`` and ``duration`` [s] (the start and the wind's stream of
+    ``kitetow pump evaluate``, so its statistics sit next to the learned SARSA policy's and the
+    feedback controller's). Every decision is one call of the environment's compiled step
+    (:func:`kitetow.pump_env.pump_env_step`); returns the cycle statistics and the ``REC_*``
+    rows."""
+    trainer = PumpTrainer(config, wind)
+    env = KitePumpEnv(config, wind=trainer.wind, duration=duration)
+    pa = env.arrays
+    _, low, high, scale = env.kernel_constants
+    s, g = np.zeros(N_PUMP_STATE), np.zeros(N_G)
+    out, res = np.zeros(N_PUMP_OUT), np.zeros(N_PV)
+    rng = seed_states(np.random.SeedSequence(seed), 1)[0].copy()
+    start_rollout(s, g, trainer.ic, rng, pa.cl.shape[0], pa.psi.shape[0])
+    pump_result(s, pa.pp, pa.alpha, pa.psi, out, 0.0, low, high, scale, res)
+    n_rows = int(pa.pp.n_max // pa.pp.n_sub) + 2
+    rec = np.zeros((n_rows, N_REC))
+    status = RUNNING
+    n = 0
+    while n < n_rows:
+        a = int(act(res[:N_PUMP_OBS].astype(np.float32)))
+        if not 0 <= a < 27:
+            raise ValueError(f"policy action = {a}: expected an integer in 0..26")
+        status = pump_env_step(
+            s, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, trainer.step, trainer.wind.kernel,
+            tuple(trainer.wind.data), rng, out, low, high, scale, res,
+        )  # fmt: skip
+        row = rec[n]
+        row[REC_T], row[REC_X], row[REC_Y], row[REC_Z] = s[Q_T], s[Q_KX], s[Q_KY], s[Q_KZ]
+        row[REC_L], row[REC_VR], row[REC_TENSION] = s[Q_L], s[Q_VR], s[Q_TENSION]
+        row[REC_T_MAX], row[REC_ENERGY] = out[PO_T_MAX], out[PO_ENERGY]
+        row[REC_REEL], row[REC_ACTION] = float(a // 9), float(a)
+        row[REC_SPEED] = math.sqrt(s[Q_KVX] ** 2 + s[Q_KVY] ** 2 + s[Q_KVZ] ** 2)
+        n += 1
+        if status != RUNNING:
+            break
+    rec = rec[:n]
+    return record_cycles(rec, config.control.decision_interval, STATUS_NAMES[status]), rec

@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from kitetow._jit import fast_entry, njit, njit_callee
+from kitetow._jit import fast_entry, njit
 from kitetow._rng import seed_states
 from kitetow.config import Config, PumpConfig
 from kitetow.physics.layout import CRASHED, NONFINITE, RUNNING, STATUS_NAMES, TIME_LIMIT
@@ -87,7 +87,7 @@ PUMP_INFO_FLOATS: tuple[tuple[str, int], ...] = (
 )  # fmt: skip
 
 
-@njit_callee
+@njit
 def pump_result(
     s: np.ndarray,
     pp: Any,

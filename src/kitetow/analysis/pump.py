@@ -32,6 +32,8 @@ from kitetow.pump_baseline import (
     FeedbackController,
     PumpController,
     baseline_cycles,
+    feedback_cycles,
+    fly_policy,
     record_cycles,
 )
 from kitetow.rl.pump_trainer import (
@@ -239,6 +241,61 @@ def evaluate_pump(
         log(summary_line(name, st))
     lo = results["loyd"]
     log(f"Loyd's limit: {lo['power_w'] / 1e3:.1f} kW (alpha {lo['alpha_deg']:g} deg, f = 1/3)")
+    return results
+
+
+DEEP_RESULTS_FILE = "pump_results.json"
+
+
+def evaluate_pump_deep(
+    run_dir: Path,
+    *,
+    seed: int = 0,
+    duration: float | None = None,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Evaluate a deep-RL run of the pumping task (``deeprl.task = "pump"``) as
+    :func:`evaluate_pump` evaluates a SARSA run: its model (``predict``, deterministic) flies
+    the evaluation episode of ``kitetow pump evaluate`` (same ``seed`` and ``duration`` [s]:
+    the same start and wind stream, :func:`kitetow.pump_baseline.fly_policy`), next to the
+    feedback controller on that episode and the static pattern; writes ``pump_results.json``
+    and ``cycle.png`` into ``run_dir``. Returns the results (mean cycle power [W], ...)."""
+    from kitetow.deeprl.evaluate import load_deep_policy
+    from kitetow.runs import load_run_config
+
+    run_dir = Path(run_dir)
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise PumpRunError(f"duration = {duration!r}: expected a finite number of seconds > 0")
+    config = load_run_config(run_dir)
+    if config.deeprl is None or config.deeprl.task != "pump":
+        raise PumpRunError(f"{run_dir}: not a deep-RL run of the pumping task (deeprl.task)")
+    policy = load_deep_policy(run_dir)
+    model = policy.model
+
+    def act(obs: NDArray[np.float32]) -> int:
+        return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
+
+    learned, rec = fly_policy(config, act, seed=seed, duration=duration)
+    feedback, fb_rec = feedback_cycles(config, seed=seed, duration=duration)
+    static = baseline_cycles(config, PumpController(), seed=seed, duration=duration)
+    pc = config.pump or PumpConfig()
+    results: dict[str, Any] = {
+        "algo": config.deeprl.algo,
+        "model": policy.meta.get("model"),
+        "model_sha256": policy.model_sha256,
+        "seed": seed,
+        "evaluation_duration_s": pc.duration if duration is None else duration,
+        "learned": _stats_dict(learned),
+        "learned_episode_mean_power_w": float(np.sum(rec[:, REC_ENERGY]) / rec[-1, REC_T]),
+        "feedback": _stats_dict(feedback),
+        "feedback_episode_mean_power_w": float(np.sum(fb_rec[:, REC_ENERGY]) / fb_rec[-1, REC_T]),
+        "static": _stats_dict(static),
+        "loyd": loyd_limit(config),
+    }
+    write_json(run_dir / DEEP_RESULTS_FILE, results)
+    _save(cycle_figure(rec, f"learned ({config.deeprl.algo.upper()})"), run_dir / CYCLE_PNG)
+    for name, st in (("learned", learned), ("feedback", feedback), ("static", static)):
+        log(summary_line(name, st))
     return results
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -30,6 +30,16 @@ def train_cmd(
     resume: Annotated[
         Path | None, typer.Option("--resume", help="continue the run in this directory")
     ] = None,
+    task: Annotated[
+        str | None,
+        typer.Option(
+            help="override deeprl.task: tow | pump (without CONFIG, pump starts from the "
+            "pumping preset with a default [deeprl] section)"
+        ),
+    ] = None,
+    algo: Annotated[
+        str | None, typer.Option(help="override deeprl.algo: dqn | ppo | sac | td3")
+    ] = None,
     progress: Annotated[bool, typer.Option(help="show the progress bar")] = True,
 ) -> None:
     """Train to deeprl.total_decisions in a run directory, with atomic checkpoints.
@@ -37,7 +47,7 @@ def train_cmd(
     Ctrl-C or SIGTERM writes a checkpoint and stops (exit code 130); continue with --resume DIR.
     """
     from kitetow.cli._errors import fail, printer
-    from kitetow.config import load_config
+    from kitetow.config.deeprl import ALGO_ACTIONS, TASKS
     from kitetow.deeprl.algos import deeprl_section
     from kitetow.deeprl.runs import (
         CHECKPOINT_JSON,
@@ -48,18 +58,24 @@ def train_cmd(
     )
     from kitetow.runs import default_run_dir, discard_unstarted_run
 
-    if (config is None) == (resume is None):
-        fail("give exactly one of CONFIG or --resume DIR")
+    if task is not None and task not in TASKS:
+        fail(f"--task {task!r}: valid: {', '.join(TASKS)}")
+    if algo is not None and algo not in ALGO_ACTIONS:
+        fail(f"--algo {algo!r}: valid: {', '.join(ALGO_ACTIONS)}")
+    if resume is not None and (task is not None or algo is not None):
+        fail("--task and --algo cannot be used with --resume (the run keeps its own)")
+    preset = config is None and resume is None and task == "pump"
+    if not preset and (config is None) == (resume is None):
+        fail("give exactly one of CONFIG or --resume DIR (or --task pump for the preset)")
     if resume is not None and out is not None:
         fail("--out cannot be used with --resume")
     existed = True
     if resume is not None:
         run_dir = resume
     else:
-        assert config is not None
-        cfg = load_config(config, resolve_paths=True)
+        cfg = _train_config(config, task, algo)
         deeprl_section(cfg)
-        run_dir = out if out is not None else default_run_dir(config)
+        run_dir = out if out is not None else default_run_dir(config or Path("pump-deeprl"))
         existed = run_dir.exists()
         check_deep_run_dir(run_dir, "--out")
         console.print("checking the configuration (builds the model; kernels load, ~15 s) ...")
@@ -82,6 +98,23 @@ def train_cmd(
     )  # fmt: skip
     if result.status != "complete":
         raise typer.Exit(result.exit_code)
+
+
+def _train_config(config: Path | None, task: str | None, algo: str | None) -> Any:
+    """CONFIG (or, without it, the pumping preset) with the --task and --algo overrides."""
+    from kitetow.config import load_config, parse_config
+    from kitetow.pump_baseline import pump_preset
+
+    cfg = load_config(config, resolve_paths=True) if config is not None else pump_preset()
+    data = cfg.model_dump()
+    section = dict(data.get("deeprl") or {})
+    if config is None or task is not None:
+        section["task"] = task
+    if algo is not None:
+        section["algo"] = algo
+    if section or config is None:
+        data["deeprl"] = section
+    return parse_config(data)
 
 
 def register(app: typer.Typer, wind_app: typer.Typer) -> None:

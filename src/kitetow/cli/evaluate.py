@@ -67,13 +67,16 @@ def evaluate_cmd(
     from kitetow.rl.evaluate import summary
     from kitetow.runs import load_run_config
 
+    cfg = load_run_config(run)
+    if cfg.deeprl is not None and cfg.deeprl.task == "pump":
+        _evaluate_pump_deep(run, policy, episodes, length, seed)
+        return
     if protocol not in ("random", "paper"):
         fail(f"--protocol {protocol!r}: valid: random, paper")
     if method not in ("linear", "mean", "mode"):
         fail(f"--method {method!r}: valid: linear, mean, mode")
     names = policy or ["learned"]
     rep = Reporter(progress, printer(console))
-    cfg = load_run_config(run)
     settings = EvalSettings.from_config(
         cfg,
         episodes,
@@ -107,6 +110,25 @@ def evaluate_cmd(
         )  # fmt: skip
     Console().print(tab)
     console.print(f"files: {run / 'eval'}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _evaluate_pump_deep(
+    run: Path, policy: list[str] | None, episodes: int | None, length: float | None,
+    seed: int | None,
+) -> None:  # fmt: skip
+    """A deep-RL run of the pumping task: the evaluation episode of ``kitetow pump evaluate``."""
+    from kitetow.analysis.pump import DEEP_RESULTS_FILE, evaluate_pump_deep
+
+    if policy not in (None, ["learned"]):
+        fail(f"--policy {' '.join(policy or [])}: a pumping deep-RL run evaluates 'learned' only")
+    if episodes is not None:
+        fail("--episodes: a pumping run is evaluated on one episode (--seed, --length)")
+    if length is not None:
+        check_number("--length", length, gt=0)
+    console.print("flying the evaluation episode (kernels load, ~15 s) ...")
+    evaluate_pump_deep(run, seed=0 if seed is None else seed, duration=length,
+                       log=printer(console))  # fmt: skip
+    console.print(f"results: {run / DEEP_RESULTS_FILE}", markup=False, highlight=False)
 
 
 def distill_cmd(
@@ -157,6 +179,9 @@ def analyze_cmd(
     from kitetow.analysis.reproduce import analyze
     from kitetow.runs import check_output_dir, created_dir, load_run_config
 
+    cfg = load_run_config(run)
+    if cfg.deeprl is not None and cfg.deeprl.task == "pump":
+        fail(f"{run}: a deep-RL run of the pumping task; evaluate it with kitetow deeprl evaluate")
     if protocol not in ("random", "paper"):
         fail(f"--protocol {protocol!r}: valid: random, paper")
     dest = out if out is not None else run / "report"

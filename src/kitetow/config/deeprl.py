@@ -26,6 +26,10 @@ ALGO_ACTIONS: dict[str, tuple[str, ...]] = {
     "sac": ("box",),
     "td3": ("box",),
 }
+#: Tasks a deep-RL run trains on: ``kitetow/KiteTow-v0`` or ``kitetow/KitePump-v0``.
+TASKS: tuple[str, ...] = ("tow", "pump")
+#: Algorithms that fit the pumping task's Discrete(27) actions.
+PUMP_ALGOS: tuple[str, ...] = tuple(a for a, acts in ALGO_ACTIONS.items() if "discrete" in acts)
 #: Features of the environment's Box observation (:data:`kitetow.env.BOX_FEATURES`).
 BOX_FEATURE_NAMES: tuple[str, ...] = (
     "alpha", "psi", "beta", "kite_height", "kite_x_rel", "kite_y_rel", "kite_vx", "kite_vy",
@@ -48,6 +52,14 @@ RESERVED_KWARGS: dict[str, str] = {
 class DeepRLConfig(StrictModel):
     """Deep-RL baseline with stable-baselines3: algorithm, budget, networks, optimiser."""
 
+    task: Literal["tow", "pump"] = Field(
+        "tow",
+        description=(
+            "'tow': the towing task (kitetow/KiteTow-v0); 'pump': the pumping ground station "
+            "(kitetow/KitePump-v0, its [pump] section; Discrete(27) actions, Box(12) "
+            "observation: algo ppo or dqn) [-]"
+        ),
+    )
     algo: Literal["dqn", "ppo", "sac", "td3"] = Field(
         "ppo", description="algorithm: 'dqn' (Discrete actions), 'ppo', 'sac' or 'td3' (Box) [-]"
     )
@@ -141,6 +153,8 @@ class DeepRLConfig(StrictModel):
                 {"key": "deeprl.action", "value": repr(self.action), "algo": repr(self.algo),
                  "need": " or ".join(repr(a) for a in ALGO_ACTIONS[self.algo])},
             )  # fmt: skip
+        if self.task == "pump":
+            self._check_pump()
         if self.features is not None and self.observation != "box":
             raise PydanticCustomError(
                 KEY_ERROR,
@@ -148,6 +162,28 @@ class DeepRLConfig(StrictModel):
                 {"key": "deeprl.features", "value": list(self.features)},
             )
         return self
+
+    def _check_pump(self) -> None:
+        """The pumping env has one action space (Discrete(27)) and one observation (Box(12))."""
+        if self.algo not in PUMP_ALGOS:
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: the pump task has Discrete(27) actions; use {need}",
+                {"key": "deeprl.algo", "value": repr(self.algo),
+                 "need": " or ".join(repr(a) for a in PUMP_ALGOS)},
+            )  # fmt: skip
+        for key, value, want in (
+            ("action", self.action, ("discrete", None)),
+            ("observation", self.observation, ("box",)),
+            ("features", self.features, (None,)),
+        ):
+            if value not in want:
+                raise PydanticCustomError(
+                    KEY_ERROR,
+                    "{key} = {value}: the pump task has one action space (Discrete(27)) and one "
+                    "observation (Box of the 12 features of docs/pump.md); leave it unset",
+                    {"key": f"deeprl.{key}", "value": repr(value)},
+                )
 
     @property
     def action_kind(self) -> str:

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from kitetow.config import Config
+from kitetow.config.deeprl import TASKS
 from kitetow.deeprl.algos import sb3
 
 ACTIONS: tuple[str, ...] = ("discrete", "box")
@@ -20,8 +21,16 @@ def make_sb3_vec_env(
     observation: str,
     *,
     features: Sequence[str] | None = None,
+    task: str = "tow",
 ) -> Any:
     """A stable-baselines3 ``VecEnv`` of ``n_envs`` environments of ``config``.
+
+    ``task`` ``"pump"``: :class:`kitetow.vector_env.sb3.KitePumpVecEnv`, ``n_envs`` pumping
+    environments (``kitetow/KitePump-v0`` of ``config``'s ``[pump]`` section, Discrete(27)
+    actions, the Box(12) observation: ``action`` must be ``"discrete"`` and ``observation``
+    ``"box"``), one compiled call per step; environment i equals
+    ``KitePumpEnv(config).reset(seed=seed + i)`` step for step. The rest of this docstring
+    is the towing task's (``task`` ``"tow"``, the default).
 
     The compiled :class:`kitetow.vector_env.sb3.KiteTowVecEnv`: one compiled call per step
     advances the ``n_envs`` environments (the scalar decision kernel, in parallel over the
@@ -39,6 +48,19 @@ def make_sb3_vec_env(
     """
     if isinstance(n_envs, bool) or int(n_envs) != n_envs or n_envs < 1:
         raise ValueError(f"n_envs = {n_envs!r}: must be an integer >= 1")
+    if task not in TASKS:
+        raise ValueError(f"task = {task!r}: valid: {', '.join(TASKS)}")
+    if task == "pump":
+        if (action, observation, features) != ("discrete", "box", None):
+            raise ValueError(
+                f"task = 'pump': action = {action!r}, observation = {observation!r}, features "
+                f"= {features!r}: the pumping env has Discrete(27) actions and one Box "
+                "observation (expected 'discrete', 'box', None)"
+            )
+        sb3()
+        from kitetow.vector_env.sb3 import KitePumpVecEnv
+
+        return KitePumpVecEnv(int(n_envs), config, seed=int(seed))
     if action not in ACTIONS:
         raise ValueError(f"action = {action!r}: valid: {', '.join(ACTIONS)}")
     if observation not in OBSERVATIONS:

@@ -54,7 +54,7 @@ from kitetow._run_files import (
     SUMMARY_FILE,
     part_name,
 )
-from kitetow.config import Config
+from kitetow.config import Config, PumpConfig
 from kitetow.deeprl.algos import (
     OFF_POLICY,
     deeprl_section,
@@ -129,14 +129,20 @@ def check_deep_run_dir(out: str | Path, option: str = "--out") -> Path:
         ) from None
 
 
+def _make_venv(config: Config, n_envs: int, seed: int) -> Any:
+    """The training ``VecEnv`` of the run's ``[deeprl]`` section (task, actions, features)."""
+    dc = deeprl_section(config)
+    return make_sb3_vec_env(
+        config, n_envs, seed, dc.action_kind, dc.observation, features=dc.features, task=dc.task
+    )
+
+
 def check_deep_inputs(config: Config) -> None:
     """Every check of a deep-RL run before it writes anything: the section is present, the
     extra installed, ``deeprl.kwargs`` accepted by the algorithm (a model is built on one
     environment, which also builds the wind and compiles the step)."""
-    dc = deeprl_section(config)
-    venv = make_sb3_vec_env(
-        config, 1, config.seed, dc.action_kind, dc.observation, features=dc.features
-    )
+    deeprl_section(config)
+    venv = _make_venv(config, 1, config.seed)
     try:
         make_model(config, venv)
     finally:
@@ -161,6 +167,13 @@ def create_deep_run(config: Config, out: Path, command: list[str] | None = None)
 
 
 # ----------------------------------------------------------------------------- metrics
+#: Extra per-episode columns of a pumping run (after ``wall_time``).
+PUMP_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("reel_work", "net reel energy of the episode [J]"),
+    ("mean_power", "net reel energy / episode time [W]"),
+)
+
+
 class _EpisodeLog:
     """Per-episode metrics of the environments, in the columns of a SARSA run.
 
@@ -169,6 +182,11 @@ class _EpisodeLog:
     environment's reward terms (``reward_decision`` + ``reward_crash``), ``x0`` and ``y0`` the
     episode's start (its reset info); ``eps`` and ``eta`` (tabular schedules) are NaN and ``n_fallback``
     is -1 (not reported by the environment)."""
+
+    #: Columns after ``wall_time`` (none for the towing task).
+    extra_columns: tuple[tuple[str, str], ...] = ()
+    #: The column of the progress bar's moving average.
+    score = "distance"
 
     def __init__(self, n_envs: int, episodes: int) -> None:
         self.ret = np.zeros(n_envs)
@@ -226,6 +244,7 @@ class _EpisodeLog:
     def take(self) -> dict[str, NDArray[Any]]:
         """The rows logged since the last call, as metric columns."""
         names = [n for n, _ in FLOAT_COLUMNS] + [n for n, _ in INT_COLUMNS] + [WALL_TIME_COLUMN[0]]
+        names += [n for n, _ in self.extra_columns]
         ints = {n for n, _ in INT_COLUMNS}
         cols = list(zip(*self.rows, strict=True)) if self.rows else [()] * len(names)
         out = {
@@ -234,6 +253,62 @@ class _EpisodeLog:
         }
         self.rows = []
         return out
+
+
+class _PumpEpisodeLog(_EpisodeLog):
+    """Per-episode metrics of the pumping task: ``return`` is the sum of rewards [kJ with the
+    default ``pump.reward_scale``], ``duration`` the episode time [s], the crash columns from
+    the status, ``reel_work`` [J] and ``mean_power`` [W] after ``wall_time``; the towing
+    columns without a pumping meaning (distance, positions, eps, eta) are NaN."""
+
+    extra_columns = PUMP_COLUMNS
+    score = "mean_power"
+
+    def start(self, info: dict[str, Any]) -> None:
+        self.ret[:] = 0.0
+        self.length[:] = 0
+
+    def step(self, info: dict[str, Any], dones: Any, decisions: int, wall: float) -> list[float]:
+        """Account one step (``info``: the vector env's float64 info); returns the mean
+        powers [W] of the episodes that ended with it."""
+        ended = np.flatnonzero(np.asarray(dones)).tolist()
+        fin = info.get("final_info", {}) if ended else {}
+        energy = info["energy"].copy()
+        if ended:  # the ended rows of info hold the new episode's start
+            energy[ended] = fin["energy"][ended]
+        self.ret += np.where(np.isfinite(energy), energy / self.scale_j, 0.0)
+        self.length += 1
+        out = []
+        nan = math.nan
+        for i in ended:
+            status = fin["status"][i]
+            t = float(fin["time"][i])
+            work = float(fin["reel_work"][i])
+            power = work / t if t > 0 else nan
+            self.rows.append(
+                (
+                    float(self.ret[i]), nan, nan, nan, nan, nan, t,
+                    t if status == "crashed" else nan, nan, nan, int(self.length[i]),
+                    int(status == "crashed"), int(status == "nonfinite"), -1, i, self.episodes,
+                    int(decisions), wall, work, power,
+                )
+            )  # fmt: skip
+            out.append(power)
+            self.episodes += 1
+            self.ret[i] = 0.0
+            self.length[i] = 0
+        return out
+
+    scale_j = 1000.0  # set from pump.reward_scale by the run
+
+
+def _episode_log(config: Config, n_envs: int, episodes: int) -> _EpisodeLog:
+    """The episode log of the run's task."""
+    if deeprl_section(config).task != "pump":
+        return _EpisodeLog(n_envs, episodes)
+    log = _PumpEpisodeLog(n_envs, episodes)
+    log.scale_j = float((config.pump or PumpConfig()).reward_scale)
+    return log
 
 
 # ----------------------------------------------------------------------------- checkpoints
@@ -336,9 +411,7 @@ def train_deep_run(
             if idx >= ckpt.n_parts:
                 p.unlink()
         seed = resume_seed(config.seed, ckpt.decisions)
-        venv = make_sb3_vec_env(
-            config, dc.n_envs, seed, dc.action_kind, dc.observation, features=dc.features
-        )
+        venv = _make_venv(config, dc.n_envs, seed)
         model = load_model(config, run_dir / ckpt.model, venv)
         model.set_random_seed(seed)
         if ckpt.replay_buffer is not None:
@@ -347,9 +420,7 @@ def train_deep_run(
     else:
         for _, p in _parts(run_dir):
             p.unlink()
-        venv = make_sb3_vec_env(
-            config, dc.n_envs, config.seed, dc.action_kind, dc.observation, features=dc.features
-        )
+        venv = _make_venv(config, dc.n_envs, config.seed)
         model = make_model(config, venv)
 
     n_parts = ckpt.n_parts if ckpt else 0
@@ -358,9 +429,9 @@ def train_deep_run(
     decisions0 = int(model.num_timesteps)
     window = config.train.moving_average_episodes
     recent: deque[float] = deque(maxlen=window)
+    elog = _episode_log(config, dc.n_envs, episodes0)
     if n_parts:
-        recent.extend(load_metrics(run_dir)["distance"][-window:].tolist())
-    elog = _EpisodeLog(dc.n_envs, episodes0)
+        recent.extend(load_metrics(run_dir)[elog.score][-window:].tolist())
     flag = StopFlag()
     t_start = time.perf_counter()
     every = dc.checkpoint_every_decisions
@@ -381,7 +452,7 @@ def train_deep_run(
     def checkpoint(decisions: int) -> None:
         nonlocal n_parts, ckpt
         part = elog.take()
-        if part["distance"].size:
+        if part["return"].size:
             atomic_savez(run_dir / METRICS_DIR / part_name(n_parts), part)
             n_parts += 1
         model_name = f"{CHECKPOINT_DIR}/model_{decisions:012d}.zip"
@@ -464,6 +535,10 @@ def train_deep_run(
         "decisions_per_s": decisions / total_wall if total_wall > 0 else None,
         **final_metrics(metrics, window),
     }
+    if dc.task == "pump":  # no distance; the mean power of the last episodes instead
+        del summary["final_mean_distance_m"]
+        tail = metrics["mean_power"][-window:]
+        summary["final_mean_power_w"] = float(np.mean(tail)) if tail.size else None
     write_json(run_dir / SUMMARY_FILE, summary)
     write_status("complete", decisions)
     return RunResult(run_dir, "complete", episodes, decisions, total_wall)

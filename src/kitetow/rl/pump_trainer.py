@@ -304,6 +304,20 @@ def _start(
     g[G_CTRL] = 0.0
 
 
+@njit
+def start_rollout(
+    s: np.ndarray,
+    g: np.ndarray,
+    ic: np.ndarray,
+    rng: np.ndarray,
+    n_alpha: int,
+    n_psi: int,
+) -> None:
+    """The episode start of :meth:`PumpTrainer.rollout` (state and guidance from ``rng``), for
+    flights whose actions come from Python (a deep policy)."""
+    _start(s, g, ic, rng, n_alpha, n_psi)
+
+
 # ----------------------------------------------------------------------------- training kernel
 @njit
 def _pump_train_chunk(

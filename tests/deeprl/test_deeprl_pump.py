@@ -1,0 +1,111 @@
+"""Deep-RL on the pumping task: configuration checks, a tiny PPO run through the CLI, the
+evaluation on the episode of ``kitetow pump evaluate``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from typer.testing import CliRunner
+
+from kitetow.cli import app
+from kitetow.config import Config, ConfigError, dump_config, parse_config
+from kitetow.deeprl.envs import make_sb3_vec_env
+from kitetow.physics.pump import N_PUMP_ACTIONS
+from kitetow.pump_baseline import fly_policy, pump_preset
+from kitetow.rl.pump_trainer import PumpTrainer
+from kitetow.runs import load_metrics
+
+from .conftest import TINY_KWARGS
+
+
+def _pump_config(algo: str = "ppo", total: int = 128, **deeprl: Any) -> Config:
+    """The pumping preset with 3 s episodes (60 decisions) and a tiny [deeprl] section."""
+    data = pump_preset().model_dump()
+    data["pump"] = {**data["pump"], "duration": 3.0}
+    data["deeprl"] = {
+        "task": "pump", "algo": algo, "total_decisions": total, "n_envs": 2,
+        "checkpoint_every_decisions": 64, "net_arch": [8], "kwargs": TINY_KWARGS[algo],
+        **deeprl,
+    }  # fmt: skip
+    return parse_config(data)
+
+
+@pytest.mark.parametrize(
+    ("deeprl", "match"),
+    [
+        ({"algo": "sac"}, "deeprl.algo"),
+        ({"action": "box", "algo": "ppo"}, "deeprl.action"),
+        ({"observation": "discrete"}, "deeprl.observation"),
+        ({"features": ["alpha"]}, "deeprl.features"),
+        ({"task": "kite"}, "deeprl.task"),
+    ],
+)
+def test_bad_pump_sections_name_the_key(deeprl: dict[str, Any], match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        parse_config({"deeprl": {"task": "pump", **deeprl}})
+
+
+def test_bad_task_and_spaces_of_the_env_factory() -> None:
+    cfg = Config()
+    with pytest.raises(ValueError, match="task = 'walk'"):
+        make_sb3_vec_env(cfg, 1, 0, "discrete", "box", task="walk")
+    with pytest.raises(ValueError, match="Discrete"):
+        make_sb3_vec_env(cfg, 1, 0, "box", "box", task="pump")
+
+
+def test_fly_policy_is_the_rollout_of_kitetow_pump_evaluate() -> None:
+    # a Q table whose greedy action is always 22 (reel out, keep the angles) flies the same
+    # episode through the compiled rollout as the Python policy "always 22"
+    cfg = _pump_config()
+    trainer = PumpTrainer(cfg)
+    q = np.zeros((trainer.n_states, N_PUMP_ACTIONS))
+    q[:, 22] = 1.0
+    want = trainer.rollout(q=q, seed=4, duration=2.0)
+    stats, got = fly_policy(cfg, lambda obs: 22, seed=4, duration=2.0)
+    np.testing.assert_array_equal(got, want)
+    assert stats.flight_time == want[-1, 0]
+
+
+def test_cli_trains_and_evaluates_ppo_on_the_pump_task(tmp_path: Path) -> None:
+    cfg = _pump_config()
+    path = tmp_path / "c.toml"
+    dump_config(cfg, path)
+    runner = CliRunner()
+    run = tmp_path / "run"
+    r = runner.invoke(app, ["deeprl", "train", str(path), "--out", str(run), "--no-progress"])
+    assert r.exit_code == 0, r.output
+    m = load_metrics(run)
+    assert m["mean_power"].size >= 2  # 128 decisions of 60-decision episodes on 2 envs
+    np.testing.assert_allclose(m["mean_power"], m["reel_work"] / m["duration"])
+    summary = json.loads((run / "summary.json").read_text())
+    assert "final_mean_power_w" in summary
+    r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--length", "2"])
+    assert r.exit_code == 0, r.output
+    res = json.loads((run / "pump_results.json").read_text())
+    for name in ("learned", "feedback", "static"):
+        assert "mean_power" in res[name]
+    assert res["evaluation_duration_s"] == 2.0
+    r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--episodes", "3"])
+    assert r.exit_code == 2
+    assert "one episode" in r.output
+
+
+def test_cli_bad_task_and_algo(tmp_path: Path) -> None:
+    runner = CliRunner()
+    r = runner.invoke(app, ["deeprl", "train", "--task", "walk"])
+    assert r.exit_code == 2
+    assert "--task 'walk'" in r.output
+    r = runner.invoke(app, ["deeprl", "train", "--task", "pump", "--algo", "a2c"])
+    assert r.exit_code == 2
+    assert "--algo 'a2c'" in r.output
+    r = runner.invoke(app, ["deeprl", "train", "--task", "pump", "--algo", "sac", "--out",
+                            str(tmp_path / "r")])  # fmt: skip
+    assert r.exit_code != 0
+    assert "deeprl.algo" in r.output
