@@ -22,10 +22,18 @@ and prints one JSON line:
   (``_fields.benchmark_field``, 32 x 36 x 21 points, 100 frames: the batch kernel's prefetched
   wind); skipped with ``--no-gridded``.
 
+With ``--task pump`` it measures the pumping task's vector env instead:
+``pump_vector_env_steps_per_s``, decisions per second of
+``gym.make_vec("kitetow/KitePump-v0", num_envs=64, vectorization_mode="vector_entry_point")``
+(the pumping preset: 0.05 s decisions of 50 physics steps, random actions, autoresets
+included), wall clock with 2 numba threads, best of the repeats;
+``pump_vector_env_steps_per_s_cpu`` per CPU second of the process.
+
 Usage::
 
     python benchmarks/env.py --json           # about 40 s (plus compilation on a cold cache)
     python benchmarks/env.py --json --quick   # CI smoke
+    python benchmarks/env.py --json --task pump
 """
 
 from __future__ import annotations
@@ -90,19 +98,24 @@ def kernel_rate(steps: int, repeats: int) -> float:
 
 
 def vector_rate(
-    decisions: int, repeats: int, threads: int, n_envs: int = 64, **kwargs: Any
+    decisions: int,
+    repeats: int,
+    threads: int,
+    n_envs: int = 64,
+    env_id: str = "kitetow/KiteTow-v0",
+    **kwargs: Any,
 ) -> dict[str, float]:
     """Best wall and process-CPU decisions/s of the compiled vector env on random actions."""
     before = numba.get_num_threads()
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
         envs = gym.make_vec(
-            "kitetow/KiteTow-v0", num_envs=n_envs, vectorization_mode="vector_entry_point",
-            **kwargs,
-        )  # fmt: skip
+            env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs
+        )
         envs.reset(seed=0)
         n_steps = max(1, decisions // n_envs)
-        actions = np.random.default_rng(0).integers(0, 9, size=(n_steps, n_envs))
+        n_act = int(envs.single_action_space.n)  # type: ignore[attr-defined]
+        actions = np.random.default_rng(0).integers(0, n_act, size=(n_steps, n_envs))
         for a in actions[: min(n_steps, 20)]:  # warm-up
             envs.step(a)
 
@@ -124,9 +137,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=None, help="steps per repeat")
     ap.add_argument("--repeats", type=int, default=None, help="repeats (best is kept)")
     ap.add_argument("--no-gridded", action="store_true", help="skip the gridded-wind vector run")
+    ap.add_argument("--task", choices=("tow", "pump"), default="tow", help="which task's envs")
     args = ap.parse_args(argv)
     steps = args.steps or (2_000 if args.quick else 20_000)
     repeats = args.repeats or (1 if args.quick else 3)
+    if args.task == "pump":
+        return _pump(steps, repeats, args.json)
 
     disc = env_rate(steps, repeats)
     box = env_rate(steps, repeats, observation="box", features=tuple(BOX_FEATURES))
@@ -166,6 +182,42 @@ def main(argv: list[str] | None = None) -> int:
     else:
         for k, v in result.items():
             print(f"{k:28s} {v}")
+    return 0
+
+
+def _versions() -> dict[str, Any]:
+    return {
+        "kitetow": kitetow.__version__,
+        "gymnasium": gym.__version__,
+        "numba": numba.__version__,
+        "python": platform.python_version(),
+        "cpu": platform.processor() or platform.machine(),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
+        "n_cpus": os.cpu_count(),
+    }
+
+
+def _pump(steps: int, repeats: int, as_json: bool) -> int:
+    """The pumping task's vector env (module docstring)."""
+    from kitetow.pump_baseline import pump_preset
+
+    prefer_passive_wait()
+    rate = vector_rate(
+        steps, repeats, threads=2, env_id="kitetow/KitePump-v0", config=pump_preset()
+    )
+    result = {
+        "pump_vector_env_steps_per_s": round(rate["wall"]),
+        "pump_vector_env_steps_per_s_cpu": round(rate["cpu"]),
+        "vector_n_envs": 64,
+        "decisions": steps,
+        "repeats": repeats,
+        **_versions(),
+    }
+    if as_json:
+        print(json.dumps(result))
+    else:
+        for k, v in result.items():
+            print(f"{k:32s} {v}")
     return 0
 
 
