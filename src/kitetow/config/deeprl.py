@@ -80,6 +80,13 @@ class DeepRLConfig(StrictModel):
             "Box features in order (names of docs/env.md); default alpha, psi, beta; box only [-]"
         ),
     )
+    scale_observation: bool = Field(
+        True,
+        description=(
+            "map each Box feature from its observation bounds to [-1, 1] as the networks' "
+            "input layer (saved with the model); box observation only [-]"
+        ),
+    )
     total_decisions: int = Field(
         1_000_000,
         gt=0,

@@ -72,6 +72,10 @@ def _model_kwargs(config: Config) -> dict[str, Any]:
     kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in dc.kwargs.items()}
     policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
     policy_kwargs.setdefault("net_arch", list(dc.net_arch))
+    if dc.scale_observation and dc.observation == "box":
+        from kitetow.deeprl.features import BoundsScaledExtractor
+
+        policy_kwargs.setdefault("features_extractor_class", BoundsScaledExtractor)
     return {
         **kwargs,
         "learning_rate": dc.learning_rate,

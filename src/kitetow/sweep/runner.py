@@ -1,7 +1,9 @@
 """Running a sweep: every trial an ordinary run directory, on Ray or one after the other.
 
 Each trial calls the library functions of ``kitetow train`` (:func:`kitetow.runs.create_run`
-and :func:`kitetow.runs.train_run`) in a Python process, never a subprocess:
+and :func:`kitetow.runs.train_run`), or those of ``kitetow deeprl train`` for a trial whose
+configuration has a ``[deeprl]`` section (:func:`kitetow.deeprl.runs.create_deep_run` and
+:func:`kitetow.deeprl.runs.train_deep_run`), in a Python process, never a subprocess:
 
 * on Ray, one task per trial with ``num_cpus = cpus_per_trial``. A Ray task runs in a worker
   process of its own, so the worker is the isolation a subprocess would give; the numba thread
@@ -38,8 +40,8 @@ from types import FrameType
 from typing import Any, Literal
 
 from kitetow._progress import BAR, ELAPSED, REMAINING, Bars
-from kitetow._run_files import SUMMARY_FILE
-from kitetow.config import dump_config, parse_config
+from kitetow._run_files import CHECKPOINT_JSON, SUMMARY_FILE
+from kitetow.config import Config, dump_config, parse_config
 from kitetow.runs import (
     CHECKPOINT_FILE,
     CONFIG_FILE,
@@ -111,6 +113,20 @@ class TrialOutcome:
     traceback: str | None = None
 
 
+def trial_budget(config: Config) -> int:
+    """Decisions a trial trains: ``train.budget_decisions``, or ``deeprl.total_decisions``
+    for a deep-RL trial (a ``[deeprl]`` section)."""
+    if config.deeprl is not None:
+        return int(config.deeprl.total_decisions)
+    return int(config.train.budget_decisions)
+
+
+def has_checkpoint(run_dir: str | Path) -> bool:
+    """True if ``run_dir`` holds a checkpoint of either kind of run (tabular or deep-RL)."""
+    run_dir = Path(run_dir)
+    return (run_dir / CHECKPOINT_FILE).exists() or (run_dir / CHECKPOINT_JSON).exists()
+
+
 def _error_text(err: BaseException) -> str:
     if isinstance(err, OSError) and err.strerror:
         return f"{err.filename}: {err.strerror}" if err.filename is not None else err.strerror
@@ -147,19 +163,27 @@ def run_trial(task: TrialTask) -> TrialOutcome:
     _set_threads(task.threads)
     run_dir = Path(task.run_dir)
     config = parse_config(tomllib.loads(task.config_toml))
+    deep = config.deeprl is not None
     trainer = None
     if not (run_dir / CONFIG_FILE).is_file():
-        if (run_dir / CHECKPOINT_FILE).exists():
+        if has_checkpoint(run_dir):
             raise RunError(
                 f"{run_dir}: has a checkpoint but no {CONFIG_FILE}; expected the run directory "
                 "the sweep made (restore the file, or remove the directory to run it again)"
             )
         if run_dir.exists():  # made, but stopped before its configuration was written
             shutil.rmtree(run_dir)
-        from kitetow.runs import check_run_inputs
+        command = ["kitetow", "sweep", "run", task.name]
+        if deep:
+            from kitetow.deeprl.runs import check_deep_inputs, create_deep_run
 
-        trainer = check_run_inputs(config)
-        create_run(config, run_dir, command=["kitetow", "sweep", "run", task.name])
+            check_deep_inputs(config)
+            create_deep_run(config, run_dir, command=command)
+        else:
+            from kitetow.runs import check_run_inputs
+
+            trainer = check_run_inputs(config)
+            create_run(config, run_dir, command=command)
     else:
         stored = load_run_config(run_dir)
         if config_digest(stored) != task.config_sha256:
@@ -168,13 +192,18 @@ def run_trial(task: TrialTask) -> TrialOutcome:
                 "sweep manifest; expected the file the sweep wrote (restore it, or remove the "
                 "trial's directory to run it again)"
             )
-    resumed = (run_dir / CHECKPOINT_FILE).exists()
+    resumed = has_checkpoint(run_dir)
     status = trial_status(run_dir)
     if status.get("status") == "complete" and (run_dir / SUMMARY_FILE).is_file():
         episodes, decisions = int(status["episodes"]), int(status["decisions"])
         wall = float(status.get("wall_time_s", 0.0))
     else:
-        res = train_run(run_dir, resume=True, progress=False, trainer=trainer)
+        if deep:
+            from kitetow.deeprl.runs import train_deep_run
+
+            res = train_deep_run(run_dir, resume=True, progress=False)
+        else:
+            res = train_run(run_dir, resume=True, progress=False, trainer=trainer)
         if res.status != "complete":
             return TrialOutcome(
                 task.name, "interrupted", resumed, res.episodes, res.decisions, res.wall_time
@@ -293,7 +322,7 @@ class _Sweep:
         self.manifest = manifest
         self.display = display
         self.result = SweepResult(out)
-        self.budgets = {t.name: t.config.train.budget_decisions for t in spec.trials}
+        self.budgets = {t.name: trial_budget(t.config) for t in spec.trials}
         self.progress: dict[str, int] = {}
 
     def run_dir(self, name: str) -> Path:
@@ -363,7 +392,7 @@ class _Sweep:
 
     def started(self, t: Trial) -> None:
         run_dir = self.run_dir(t.name)
-        if (run_dir / CHECKPOINT_FILE).exists():
+        if has_checkpoint(run_dir):
             d = trial_status(run_dir).get("decisions", 0)
             self.set_state(t.name, "resumed", f"from the checkpoint at {d} decisions")
         else:
@@ -387,8 +416,13 @@ def prepare_sweep(spec: SweepSpec, out: str | Path) -> dict[str, Any]:
         if trial_status(out / TRIALS_DIR / t.name).get("status") == "complete":
             continue  # trained already: its inputs were checked when it started
         try:
-            check_config(t.config)
-        except (ValueError, OSError, RunError) as err:
+            if t.config.deeprl is not None:
+                from kitetow.deeprl.runs import check_deep_inputs
+
+                check_deep_inputs(t.config)
+            else:
+                check_config(t.config)
+        except (ValueError, OSError, RunError, ImportError) as err:
             raise SweepError(f"{spec.path}: trial {t.name}: {_error_text(err)}") from None
         checked.add(t.config_sha256)
     return manifest
@@ -462,7 +496,7 @@ def run_sweep(
                 )
         (out / TRIALS_DIR).mkdir(parents=True, exist_ok=True)
         write_manifest(out, manifest)
-        total = sum(t.config.train.budget_decisions for t in spec.trials)
+        total = sum(trial_budget(t.config) for t in spec.trials)
         with _Display(progress, say, total, len(spec.trials)) as display:
             sweep = _Sweep(spec, out, manifest, display)
             todo = sweep.pending()
