@@ -94,7 +94,7 @@ def _manoeuvre(path: Path) -> dict[str, float]:
     from kitetow.analysis.policy import Records, periodic_start
 
     try:
-        with xr.open_dataset(path) as ds:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
             rec = Records.from_dataset(ds.load())
     except (OSError, ValueError, KeyError):
         return {}
