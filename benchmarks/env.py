@@ -20,7 +20,9 @@ and prints one JSON line:
   ``vector_env_steps_per_s_1thread`` with one thread (CPU time);
 * ``vector_env_gridded_steps_per_s``: the same, 2 threads, in a gridded field
   (``_fields.benchmark_field``, 32 x 36 x 21 points, 100 frames: the batch kernel's prefetched
-  wind); skipped with ``--no-gridded``.
+  wind); skipped with ``--no-gridded``;
+* ``vector_env_file_steps_per_s``: the same in the gridded wind file of ``--wind-file PATH``
+  (e.g. the default Couette flow, ``kitetow wind couette --preset default``), otherwise None.
 
 With ``--task pump`` it measures the pumping task's vector env instead:
 ``pump_vector_env_steps_per_s``, decisions per second of
@@ -138,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=None, help="repeats (best is kept)")
     ap.add_argument("--no-gridded", action="store_true", help="skip the gridded-wind vector run")
     ap.add_argument("--task", choices=("tow", "pump"), default="tow", help="which task's envs")
+    ap.add_argument("--wind-file", default=None, help="also a gridded wind file (NetCDF) [path]")
     args = ap.parse_args(argv)
     steps = args.steps or (2_000 if args.quick else 20_000)
     repeats = args.repeats or (1 if args.quick else 3)
@@ -155,6 +158,13 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_gridded:
         field = benchmark_field(32, 36, 21, 100, uniform_z=True)
         grid = vector_rate(vec_decisions // 2, repeats, threads=2, wind=field)
+    from_file = None
+    if args.wind_file is not None:
+        from kitetow.config import parse_config
+        from kitetow.wind import make_wind
+
+        wcfg = parse_config({"wind": {"kind": "gridded", "path": args.wind_file}}).wind
+        from_file = vector_rate(vec_decisions // 2, repeats, threads=2, wind=make_wind(wcfg))
     result = {
         "env_steps_per_s": round(disc["wall"]),
         "env_steps_per_s_cpu": round(disc["cpu"]),
@@ -166,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
         "vector_env_steps_per_s_cpu": round(vec2["cpu"]),
         "vector_env_steps_per_s_1thread": round(vec1["cpu"]),
         "vector_env_gridded_steps_per_s": round(grid["wall"]) if grid else None,
+        "vector_env_file_steps_per_s": round(from_file["wall"]) if from_file else None,
+        "wind_file": args.wind_file,
         "vector_n_envs": 64,
         "steps": steps,
         "repeats": repeats,
