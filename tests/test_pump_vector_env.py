@@ -110,7 +110,7 @@ def test_results_do_not_depend_on_the_thread_count() -> None:
 
 @pytest.mark.parametrize("scheme", ["semi_implicit_euler", "rk4"])
 def test_check_env_on_the_single_env(scheme: str) -> None:
-    # one action space (Discrete(27)) and one observation space (Box(12)); both integrators
+    # one action space (Discrete(27)) and one observation space (Box(14)); both integrators
     cfg = Config().replace(integrator={"scheme": scheme})
     check_env(KitePumpEnv(cfg, **SHORT), skip_render_check=True)
 
@@ -142,7 +142,7 @@ def test_make_vec_and_pickle() -> None:
     vec = gym.make_vec(ENV_ID, num_envs=2, **SHORT)  # the vector entry point is the default
     assert isinstance(vec, KitePumpVectorEnv)
     assert vec.single_action_space == gym.spaces.Discrete(27)
-    assert vec.observation_space.shape == (2, 12)
+    assert vec.observation_space.shape == (2, 14)
     vec.reset(seed=1)
     copy = pickle.loads(pickle.dumps(vec))
     a = np.array([22, 13])
@@ -166,7 +166,7 @@ def test_sb3_vec_env_and_a_ppo_smoke_run() -> None:
         assert rew.dtype == np.float32
         for i in np.flatnonzero(dones):
             done_seen = True
-            assert infos[i]["terminal_observation"].shape == (12,)
+            assert infos[i]["terminal_observation"].shape == (14,)
             assert infos[i]["status"] in ("crashed", "time_limit", "nonfinite")
             assert "reel_work" in infos[i]
             assert venv.reset_infos[i]["time"] == 0.0  # the new episode's start

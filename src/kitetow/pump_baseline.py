@@ -350,12 +350,12 @@ def fly_policy(
     trainer = PumpTrainer(config, wind)
     env = KitePumpEnv(config, wind=trainer.wind, duration=duration)
     pa = env.arrays
-    _, low, high, scale = env.kernel_constants
+    _, gp, low, high, tk = env.kernel_constants
     s, g = np.zeros(N_PUMP_STATE), np.zeros(N_G)
     out, res = np.zeros(N_PUMP_OUT), np.zeros(N_PV)
     rng = seed_states(np.random.SeedSequence(seed), 1)[0].copy()
     start_rollout(s, g, trainer.ic, rng, pa.cl.shape[0], pa.psi.shape[0])
-    pump_result(s, pa.pp, pa.alpha, pa.psi, out, 0.0, low, high, scale, res)
+    pump_result(s, g, gp, pa.pp, pa.alpha, pa.psi, out, 0.0, 0.0, False, low, high, tk, res)
     n_rows = int(pa.pp.n_max // pa.pp.n_sub) + 2
     rec = np.zeros((n_rows, N_REC))
     status = RUNNING
@@ -365,8 +365,8 @@ def fly_policy(
         if not 0 <= a < 27:
             raise ValueError(f"policy action = {a}: expected an integer in 0..26")
         status = pump_env_step(
-            s, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, trainer.step, trainer.wind.kernel,
-            tuple(trainer.wind.data), rng, out, low, high, scale, res,
+            s, g, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, trainer.step, trainer.wind.kernel,
+            tuple(trainer.wind.data), rng, out, gp, low, high, tk, res,
         )  # fmt: skip
         row = rec[n]
         row[REC_T], row[REC_X], row[REC_Y], row[REC_Z] = s[Q_T], s[Q_KX], s[Q_KY], s[Q_KZ]

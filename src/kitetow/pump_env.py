@@ -52,22 +52,38 @@ from kitetow.physics.pump import (
     pump_decision,
     pump_reset,
 )
+from kitetow.rl.pump_trainer import (
+    G_PHASE,
+    N_G,
+    aim_error,
+    guidance_params,
+    pump_reward,
+    reset_guidance,
+    update_guidance,
+)
 from kitetow.wind import make_wind
 from kitetow.wind.base import WindSource
 
 #: Names of the Box observation's entries, in order.
 PUMP_FEATURES: tuple[str, ...] = (
     "kite_x", "kite_y", "kite_z", "kite_vx", "kite_vy", "kite_vz", "tether_length",
-    "reel_speed", "tension", "alpha", "psi", "beta",
+    "reel_speed", "tension", "alpha", "psi", "beta", "aim_error", "guidance_phase",
 )  # fmt: skip
 
 
 N_PUMP_OBS = len(PUMP_FEATURES)
 
+# ----------------------------------------------------------------------------- task vector
+# The reward's constants, shared by every step (float64 entries).
+TK_SCALE = 0  # reel energy per unit of reward, pump.reward_scale [J]
+TK_KAPPA = 1  # value of the tether paid out, pump.tether_value [J/m]
+TK_PENALTY = 2  # subtracted from the reward of a crashed step, pump.crash_penalty [reward units]
+N_TK = 3
+
 # ----------------------------------------------------------------------------- result vector
 # What a step or a reset reports (float64 entries): the observation (clipped, NaN -> 0), the
 # reward and the info values. Entries 0..N_PUMP_OBS-1 are the observation.
-PV_REWARD = N_PUMP_OBS  # reel energy / pump.reward_scale (0 if not finite) [kJ by default]
+PV_REWARD = N_PUMP_OBS  # (E - kappa dL) / scale, less the crash penalty [kJ by default]
 PV_ENERGY = N_PUMP_OBS + 1  # reel energy of the decision [J]
 PV_MEAN_POWER = N_PUMP_OBS + 2  # mean reel power of the decision [W]
 PV_PEAK_TENSION = N_PUMP_OBS + 3  # peak tension of the decision [N]
@@ -90,30 +106,41 @@ PUMP_INFO_FLOATS: tuple[tuple[str, int], ...] = (
 @njit
 def pump_result(
     s: np.ndarray,
+    g: np.ndarray,
+    gp: np.ndarray,
     pp: Any,
     alpha: np.ndarray,
     psi: np.ndarray,
     out: np.ndarray,
     beta: float,
+    dl: float,
+    failed: bool,
     low: np.ndarray,
     high: np.ndarray,
-    scale: float,
+    tk: np.ndarray,
     res: np.ndarray,
 ) -> None:
     """Write the observation (:data:`PUMP_FEATURES`, NaN -> 0, clipped to [low, high]), the
-    reward (reel energy / ``scale``, 0 if not finite) and the info values of the state ``s``
-    and the decision output ``out`` into ``res`` (``PV_*``); ``beta`` [rad]."""
+    reward and the info values of the state ``s``, the guidance ``g`` (``G_*`` of
+    :mod:`kitetow.rl.pump_trainer`, parameters ``gp``) and the decision output ``out`` into
+    ``res`` (``PV_*``); ``beta`` [rad], ``dl`` the tether paid out in the decision [m],
+    ``failed`` whether it crashed. The reward is the SARSA trainer's:
+    :func:`~kitetow.rl.pump_trainer.pump_reward` of the task vector ``tk`` (``TK_*``), less
+    ``tk[TK_PENALTY]`` if ``failed``."""
+    recovering = g[G_PHASE] == 1.0
     res[0], res[1], res[2] = s[Q_KX], s[Q_KY], s[Q_KZ]
     res[3], res[4], res[5] = s[Q_KVX], s[Q_KVY], s[Q_KVZ]
     res[6], res[7], res[8] = s[Q_L], s[Q_VR], s[Q_TENSION]
     res[9], res[10], res[11] = alpha[int(s[Q_IALPHA])], psi[int(s[Q_IPSI])], beta
+    res[12], res[13] = aim_error(s, g, gp, recovering), g[G_PHASE]
     for j in range(N_PUMP_OBS):
         v = res[j]
         if v != v:
             v = 0.0
         res[j] = min(max(v, low[j]), high[j])
     energy = out[PO_ENERGY]
-    res[PV_REWARD] = energy / scale if np.isfinite(energy) else 0.0
+    r = pump_reward(energy, dl, tk[TK_KAPPA], tk[TK_SCALE])
+    res[PV_REWARD] = r - tk[TK_PENALTY] if failed else r
     res[PV_ENERGY] = energy
     n = out[PO_N_STEPS]
     res[PV_MEAN_POWER] = energy / (n * pp.dt) if n > 0 else 0.0
@@ -128,6 +155,7 @@ def pump_result(
 @njit
 def pump_env_step(
     s: np.ndarray,
+    g: np.ndarray,
     pp: Any,
     cl: np.ndarray,
     cd: np.ndarray,
@@ -139,21 +167,29 @@ def pump_env_step(
     wdata: Any,
     wrng: np.ndarray,
     out: np.ndarray,
+    gp: np.ndarray,
     low: np.ndarray,
     high: np.ndarray,
-    scale: float,
+    tk: np.ndarray,
     res: np.ndarray,
 ) -> int:
     """One step of the environment: :func:`~kitetow.physics.pump.pump_decision` with
-    ``action`` (0..26), then :func:`pump_result`. Returns the status code."""
+    ``action`` (0..26), the guidance update of its reel action
+    (:func:`~kitetow.rl.pump_trainer.update_guidance`, as in the SARSA trainer), then
+    :func:`pump_result`. Returns the status code."""
+    l_before = s[Q_L]
     status = pump_decision(s, pp, cl, cd, psi, action, step, wind, wdata, wrng, out)
-    pump_result(s, pp, alpha, psi, out, out[PO_BETA], low, high, scale, res)
+    update_guidance(s, g, gp, action // 9)
+    failed = status in (CRASHED, NONFINITE)
+    pump_result(s, g, gp, pp, alpha, psi, out, out[PO_BETA], s[Q_L] - l_before, failed, low,
+                high, tk, res)  # fmt: skip
     return status
 
 
 @njit
 def pump_env_reset(
     s: np.ndarray,
+    g: np.ndarray,
     pp: Any,
     alpha: np.ndarray,
     psi: np.ndarray,
@@ -162,17 +198,29 @@ def pump_env_reset(
     i_psi: int,
     wind_t0: float,
     out: np.ndarray,
+    gp: np.ndarray,
     low: np.ndarray,
     high: np.ndarray,
-    scale: float,
+    tk: np.ndarray,
     res: np.ndarray,
 ) -> None:
     """Start an episode (:func:`~kitetow.physics.pump.pump_reset`; ``start`` = (L0 [m],
-    theta0, phi0 [rad])) with the drawn control indices and flow-time offset [s]; zero the
-    decision output and write the reset's results (beta 0) into ``res``."""
+    theta0, phi0 [rad])) with the drawn control indices and flow-time offset [s] and the
+    guidance's start; zero the decision output and write the reset's results (beta 0) into
+    ``res``."""
     pump_reset(s, start[0], start[1], start[2], i_alpha, i_psi, wind_t0)
+    reset_guidance(g)
     out[:] = 0.0
-    pump_result(s, pp, alpha, psi, out, 0.0, low, high, scale, res)
+    pump_result(s, g, gp, pp, alpha, psi, out, 0.0, 0.0, False, low, high, tk, res)
+
+
+def task_vector(pc: PumpConfig) -> NDArray[np.float64]:
+    """The reward's constants (``TK_*``) of a ``[pump]`` section."""
+    tk = np.zeros(N_TK)
+    tk[TK_SCALE] = pc.reward_scale
+    tk[TK_KAPPA] = pc.tether_value
+    tk[TK_PENALTY] = pc.crash_penalty
+    return tk
 
 
 def _grid_index(grid: tuple[float, ...], value: float | str, rng: np.random.Generator) -> int:
@@ -224,16 +272,23 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
 
     ## Observation Space
 
-    ``Box(low, high, (12,), float32)``: :data:`PUMP_FEATURES` = kite position [m] (the winch
+    ``Box(low, high, (14,), float32)``: :data:`PUMP_FEATURES` = kite position [m] (the winch
     at the origin; bounds +-L_max), kite velocity [m/s] (clipped to +-``speed_bound``), tether
     length L [m], reel speed v_r [m/s], tension of the last physics step [N] (clipped to
-    +-``tension_bound``), alpha, psi [rad], beta of the last step [rad].
+    +-``tension_bound``), alpha, psi [rad], beta of the last step [rad], and the SARSA
+    trainer's fixed guidance (:mod:`kitetow.rl.pump_trainer`; it learns nothing): the heading
+    error to its aim point [rad, -pi..pi] (one of the figure eight's two points while
+    generating, the recovery point while recovering) and its phase (0 generating after a
+    reel-out action, 1 recovering after a reel-in action; a hold keeps it).
 
     ## Rewards
 
-    The reel energy of the decision, int T v_r dt over its physics steps [J], divided by
-    ``pump.reward_scale`` (1000 J: rewards in kJ). No crash penalty: a crash ends the episode
-    and with it the energy still to be generated. ``info["energy"]`` is the energy in J.
+    The SARSA trainer's reward (:func:`kitetow.rl.pump_trainer.pump_reward`): the reel energy
+    of the decision E = int T v_r dt over its physics steps [J], less the tether it paid out
+    dL [m] valued at ``pump.tether_value`` kappa [J/m], divided by ``pump.reward_scale``
+    (1000 J: rewards in kJ): r = (E - kappa dL) / scale. With the default kappa = 0 it is the
+    energy; over a closed cycle the kappa terms cancel. A crash subtracts
+    ``pump.crash_penalty`` from the reward of its step. ``info["energy"]`` is E in J.
 
     ## Starting State
 
@@ -289,14 +344,16 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         pa = self._pa
         low = [-lmax, -lmax, -lmax, -v, -v, -v, self._pc.min_length, -self._pc.max_reel_speed]
         high = [lmax, lmax, lmax, v, v, v, lmax, self._pc.max_reel_speed]
-        low += [-tb, float(pa.alpha.min()), float(pa.psi.min()), -math.pi / 2]
-        high += [tb, float(pa.alpha.max()), float(pa.psi.max()), math.pi / 2]
+        low += [-tb, float(pa.alpha.min()), float(pa.psi.min()), -math.pi / 2, -math.pi, 0.0]
+        high += [tb, float(pa.alpha.max()), float(pa.psi.max()), math.pi / 2, math.pi, 1.0]
         self._low = np.asarray(low, dtype=np.float32)
         self._high = np.asarray(high, dtype=np.float32)
         self.observation_space = spaces.Box(self._low, self._high, dtype=np.float32)
         self._low64 = self._low.astype(np.float64)
         self._high64 = self._high.astype(np.float64)
-        self._scale = float(self._pc.reward_scale)
+        self._tk = task_vector(self._pc)
+        self._gp = guidance_params(self._pc)
+        self._g = np.zeros(N_G)
         ini = self._config.initial
         self._start = np.array([self._pc.initial_length, ini.theta0_rad, ini.phi0_rad])
         self._s = np.zeros(N_PUMP_STATE)
@@ -311,29 +368,43 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         """Compile (or load) :func:`pump_env_step` for this wind and scheme; its entry point."""
         self._step = get_pump_integrator(self._config.integrator.scheme)
         s, out, res = np.zeros(N_PUMP_STATE), np.zeros(N_PUMP_OUT), np.zeros(N_PV)
-        self._reset_into(s, out, res, 0, 0, 0.0)
-        args = self.kernel_args(s, out, seed_states(0, 1)[0].copy(), 4, res)
+        g = np.zeros(N_G)
+        self._reset_into(s, g, out, res, 0, 0, 0.0)
+        args = self.kernel_args(s, g, out, seed_states(0, 1)[0].copy(), 4, res)
         pump_env_step(*args)
         self._call = fast_entry(pump_env_step, args)
 
     def kernel_args(
-        self, s: np.ndarray, out: np.ndarray, wrng: np.ndarray, a: int, res: np.ndarray
+        self,
+        s: np.ndarray,
+        g: np.ndarray,
+        out: np.ndarray,
+        wrng: np.ndarray,
+        a: int,
+        res: np.ndarray,
     ) -> tuple[Any, ...]:
-        """The arguments of :func:`pump_env_step` for state ``s``, decision output ``out``,
-        kernel stream ``wrng``, action ``a`` and result vector ``res``."""
+        """The arguments of :func:`pump_env_step` for state ``s``, guidance ``g``, decision
+        output ``out``, kernel stream ``wrng``, action ``a`` and result vector ``res``."""
         pa = self._pa
         return (
-            s, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, self._step, self._wind.kernel,
-            self._wdata, wrng, out, self._low64, self._high64, self._scale, res,
+            s, g, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, self._step, self._wind.kernel,
+            self._wdata, wrng, out, self._gp, self._low64, self._high64, self._tk, res,
         )  # fmt: skip
 
     def _reset_into(
-        self, s: np.ndarray, out: np.ndarray, res: np.ndarray, ia: int, ip: int, t0: float
+        self,
+        s: np.ndarray,
+        g: np.ndarray,
+        out: np.ndarray,
+        res: np.ndarray,
+        ia: int,
+        ip: int,
+        t0: float,
     ) -> None:
         pa = self._pa
         pump_env_reset(
-            s, pa.pp, pa.alpha, pa.psi, self._start, ia, ip, t0, out, self._low64, self._high64,
-            self._scale, res,
+            s, g, pa.pp, pa.alpha, pa.psi, self._start, ia, ip, t0, out, self._gp, self._low64,
+            self._high64, self._tk, res,
         )  # fmt: skip
 
     def __getstate__(self) -> dict[str, Any]:
@@ -364,14 +435,20 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
     @property
     def kernel_constants(self) -> tuple[Any, ...]:
         """What every call of :func:`pump_env_step` / :func:`pump_env_reset` shares besides
-        the tables of :attr:`arrays`: (start = (L0 [m], theta0, phi0 [rad]), the observation
-        bounds low, high as float64, the reward scale [J])."""
-        return self._start, self._low64, self._high64, self._scale
+        the tables of :attr:`arrays`: (start = (L0 [m], theta0, phi0 [rad]), the guidance
+        parameters ``GP_*``, the observation bounds low, high as float64, the task vector
+        ``TK_*``)."""
+        return self._start, self._gp, self._low64, self._high64, self._tk
 
     @property
     def state(self) -> NDArray[np.float64]:
         """A copy of the physics state (``Q_*`` of :mod:`kitetow.physics.pump`)."""
         return self._s.copy()
+
+    @property
+    def guidance(self) -> NDArray[np.float64]:
+        """A copy of the guidance state (``G_*`` of :mod:`kitetow.rl.pump_trainer`)."""
+        return self._g.copy()
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -381,7 +458,7 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         t_range = float(self._wind.time_offset_range)
         wrng, ia, ip, t0 = draw_start(self.np_random, self._config, t_range)
         self._wrng[:] = wrng
-        self._reset_into(self._s, self._out, self._res, ia, ip, t0)
+        self._reset_into(self._s, self._g, self._out, self._res, ia, ip, t0)
         self._needs_reset = False
         return self._res[:N_PUMP_OBS].astype(np.float32), pump_info(self._res, RUNNING)
 
@@ -393,9 +470,9 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
             raise ValueError(f"action = {action!r}: expected an integer in 0..{N_PUMP_ACTIONS - 1}")
         pa, res = self._pa, self._res
         status = self._call(
-            self._s, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, int(action), self._step,
-            self._wind.kernel, self._wdata, self._wrng, self._out, self._low64, self._high64,
-            self._scale, res,
+            self._s, self._g, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, int(action), self._step,
+            self._wind.kernel, self._wdata, self._wrng, self._out, self._gp, self._low64,
+            self._high64, self._tk, res,
         )  # fmt: skip
         terminated = status in (CRASHED, NONFINITE)
         truncated = status == TIME_LIMIT

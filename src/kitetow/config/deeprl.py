@@ -56,7 +56,7 @@ class DeepRLConfig(StrictModel):
         "tow",
         description=(
             "'tow': the towing task (kitetow/KiteTow-v0); 'pump': the pumping ground station "
-            "(kitetow/KitePump-v0, its [pump] section; Discrete(27) actions, Box(12) "
+            "(kitetow/KitePump-v0, its [pump] section; Discrete(27) actions, Box(14) "
             "observation: algo ppo or dqn) [-]"
         ),
     )
@@ -171,7 +171,7 @@ class DeepRLConfig(StrictModel):
         return self
 
     def _check_pump(self) -> None:
-        """The pumping env has one action space (Discrete(27)) and one observation (Box(12))."""
+        """The pumping env has one action space (Discrete(27)) and one observation (Box(14))."""
         if self.algo not in PUMP_ALGOS:
             raise PydanticCustomError(
                 KEY_ERROR,
@@ -188,7 +188,7 @@ class DeepRLConfig(StrictModel):
                 raise PydanticCustomError(
                     KEY_ERROR,
                     "{key} = {value}: the pump task has one action space (Discrete(27)) and one "
-                    "observation (Box of the 12 features of docs/pump.md); leave it unset",
+                    "observation (Box of the 14 features of docs/pump.md); leave it unset",
                     {"key": f"deeprl.{key}", "value": repr(value)},
                 )
 

@@ -55,14 +55,16 @@ class PumpConfig(StrictModel):
         500.0,
         ge=0,
         description=(
-            "SARSA: terminal reward of a crash, subtracted [reward units = reward_scale J]"
+            "terminal reward of a crash, subtracted (SARSA and kitetow/KitePump-v0) "
+            "[reward units = reward_scale J]"
         ),
     )
     tether_value: float = Field(
         0.0,
         ge=0,
         description=(
-            "SARSA: value kappa of a metre of tether on the drum [N = J/m]; the reward is "
+            "value kappa of a metre of tether on the drum [N = J/m]; the reward (SARSA and "
+            "kitetow/KitePump-v0) is "
             "(E - kappa dL) / reward_scale, the reel energy less the tether paid out, the same "
             "as E over a closed cycle"
         ),

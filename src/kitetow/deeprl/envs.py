@@ -27,7 +27,7 @@ def make_sb3_vec_env(
 
     ``task`` ``"pump"``: :class:`kitetow.vector_env.sb3.KitePumpVecEnv`, ``n_envs`` pumping
     environments (``kitetow/KitePump-v0`` of ``config``'s ``[pump]`` section, Discrete(27)
-    actions, the Box(12) observation: ``action`` must be ``"discrete"`` and ``observation``
+    actions, the Box(14) observation: ``action`` must be ``"discrete"`` and ``observation``
     ``"box"``), one compiled call per step; environment i equals
     ``KitePumpEnv(config).reset(seed=seed + i)`` step for step. The rest of this docstring
     is the towing task's (``task`` ``"tow"``, the default).

@@ -203,6 +203,24 @@ def update_guidance(s: np.ndarray, g: np.ndarray, gp: np.ndarray, reel: int) -> 
 
 
 @njit_callee
+def reset_guidance(g: np.ndarray) -> None:
+    """The guidance at an episode start: aim at the +azimuth point, generating, the feedback
+    controller reeling out."""
+    g[G_SIDE] = 1.0
+    g[G_PHASE] = 0.0
+    g[G_CTRL] = 0.0
+
+
+@njit_callee
+def pump_reward(energy: float, dl: float, kappa: float, scale: float) -> float:
+    """The reward of one decision (module docstring): (E - kappa dL) / scale for the reel
+    energy E [J] and the tether paid out dL [m], valued at kappa [J/m]; 0 if not finite. The
+    SARSA trainer and ``kitetow/KitePump-v0`` both use it."""
+    shaped = energy - kappa * dl
+    return shaped / scale if np.isfinite(shaped) else 0.0
+
+
+@njit_callee
 def aim_error(s: np.ndarray, g: np.ndarray, gp: np.ndarray, recovering: bool) -> float:
     """Heading error towards the guidance's aim point (figure eight or recovery) [rad]."""
     if recovering:
@@ -299,9 +317,7 @@ def _start(
     if ic[5] > 0.0:
         t0 = uniform(rng) * ic[5]
     pump_reset(s, ic[0], ic[1], ic[2], ia, ip, t0)
-    g[G_SIDE] = 1.0
-    g[G_PHASE] = 0.0
-    g[G_CTRL] = 0.0
+    reset_guidance(g)
 
 
 @njit
@@ -377,8 +393,7 @@ def _pump_train_chunk(
             counters[C_DECISIONS] = t + 1
             l_before = s[Q_L]
             st = pump_decision(s, pp, cl, cd, psi, a, step, wind, wdata, env_rng, out)
-            shaped = out[PO_ENERGY] - kappa * (s[Q_L] - l_before)
-            r = shaped / scale if np.isfinite(shaped) else 0.0
+            r = pump_reward(out[PO_ENERGY], s[Q_L] - l_before, kappa, scale)
             ret += r
             if st == RUNNING:
                 update_guidance(s, g, gp, a // 9)
@@ -609,8 +624,8 @@ class PumpTrainer:
         n = _pump_train_chunk(
             pa.pp, pa.cl, pa.cd, pa.psi, self.step, self.wind.kernel, tuple(self.wind.data),
             self.gp, self.l_edges, self.ic, self.sp, float(self.pc.reward_scale),
-            float(self.pc.tether_value), float(self.pc.crash_penalty), self.budget, state.q, state.visits, state.counters,
-            state.agent_rng, s, g, state.env_rng, state.tr_sa, state.tr_val, state.tr_pos,
+            float(self.pc.tether_value), float(self.pc.crash_penalty), self.budget, state.q,
+            state.visits, state.counters, state.agent_rng, s, g, state.env_rng, state.tr_sa, state.tr_val, state.tr_pos,
             state.tr_n, int(max_episodes), metrics,
         )  # fmt: skip
         return metrics[:n]

@@ -207,6 +207,7 @@ def vector_step_batch(
 def _pump_restart(
     i: int,
     env_s: np.ndarray,
+    env_g: np.ndarray,
     pp: Any,
     alpha: np.ndarray,
     psi: np.ndarray,
@@ -215,9 +216,10 @@ def _pump_restart(
     next_rng: np.ndarray,
     next_start: np.ndarray,
     outs: np.ndarray,
+    gp: np.ndarray,
     low: np.ndarray,
     high: np.ndarray,
-    scale: float,
+    tk: np.ndarray,
     res: np.ndarray,
 ) -> None:
     """Start a new episode in pumping environment ``i`` from its pre-drawn start: kernel
@@ -225,14 +227,15 @@ def _pump_restart(
     for j in range(env_rng.shape[1]):
         env_rng[i, j] = next_rng[i, j]
     pump_env_reset(
-        env_s[i], pp, alpha, psi, start, int(next_start[i, 0]), int(next_start[i, 1]),
-        next_start[i, 2], outs[i], low, high, scale, res[i],
+        env_s[i], env_g[i], pp, alpha, psi, start, int(next_start[i, 0]),
+        int(next_start[i, 1]), next_start[i, 2], outs[i], gp, low, high, tk, res[i],
     )  # fmt: skip
 
 
 @njit_parallel
 def pump_vector_step(
     env_s: np.ndarray,
+    env_g: np.ndarray,
     acts: np.ndarray,
     modes: np.ndarray,
     pp: Any,
@@ -249,9 +252,10 @@ def pump_vector_step(
     next_start: np.ndarray,
     outs: np.ndarray,
     status: np.ndarray,
+    gp: np.ndarray,
     low: np.ndarray,
     high: np.ndarray,
-    scale: float,
+    tk: np.ndarray,
     res: np.ndarray,
     same_step: bool,
     final_res: np.ndarray,
@@ -266,16 +270,16 @@ def pump_vector_step(
     """
     for i in prange(env_s.shape[0]):
         if modes[i] == MODE_RESET:
-            _pump_restart(i, env_s, pp, alpha, psi, start, env_rng, next_rng, next_start, outs,
-                          low, high, scale, res)  # fmt: skip
+            _pump_restart(i, env_s, env_g, pp, alpha, psi, start, env_rng, next_rng, next_start,
+                          outs, gp, low, high, tk, res)  # fmt: skip
             status[i] = RUNNING
         elif modes[i] == MODE_STEP:
             status[i] = pump_env_step(
-                env_s[i], pp, cl, cd, alpha, psi, acts[i], step, wind, wdata, env_rng[i],
-                outs[i], low, high, scale, res[i],
+                env_s[i], env_g[i], pp, cl, cd, alpha, psi, acts[i], step, wind, wdata,
+                env_rng[i], outs[i], gp, low, high, tk, res[i],
             )  # fmt: skip
             if same_step and status[i] != RUNNING:
                 for j in range(res.shape[1]):
                     final_res[i, j] = res[i, j]
-                _pump_restart(i, env_s, pp, alpha, psi, start, env_rng, next_rng, next_start,
-                              outs, low, high, scale, res)  # fmt: skip
+                _pump_restart(i, env_s, env_g, pp, alpha, psi, start, env_rng, next_rng,
+                              next_start, outs, gp, low, high, tk, res)  # fmt: skip

@@ -39,6 +39,7 @@ from kitetow.pump_env import (
     draw_start,
     pump_env_reset,
 )
+from kitetow.rl.pump_trainer import N_G
 from kitetow.vector_env.base import CompiledVectorEnv
 from kitetow.vector_env.kernels import MODE_IDLE, pump_vector_step
 from kitetow.wind import WindSource
@@ -49,7 +50,7 @@ _INFO_KEYS = ("status", *(k for k, _ in PUMP_INFO_FLOATS))
 class KitePumpVectorEnv(CompiledVectorEnv):
     """``num_envs`` copies of :class:`kitetow.pump_env.KitePumpEnv` advanced by one compiled call.
 
-    Spaces are the single environment's batched: ``Box((N, 12), float32)`` observations
+    Spaces are the single environment's batched: ``Box((N, 14), float32)`` observations
     (:data:`~kitetow.pump_env.PUMP_FEATURES`), ``MultiDiscrete([27] * N)`` actions.
     Observations, rewards, ``terminated``, ``truncated`` and ``info`` (dict of arrays with
     ``_key`` masks) are those of N single environments in a
@@ -98,6 +99,7 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         self.duration = single.duration
         n = self.num_envs
         self._s = np.zeros((n, N_PUMP_STATE))
+        self._g = np.zeros((n, N_G))
         self._acts = np.zeros(n, dtype=np.int64)
         self._modes = np.full(n, MODE_IDLE, dtype=np.int64)
         self._out = np.zeros((n, N_PUMP_OUT))
@@ -119,12 +121,12 @@ class KitePumpVectorEnv(CompiledVectorEnv):
 
     def _kernel_args(self) -> tuple[Any, ...]:
         pa = self._single.arrays
-        start, low, high, scale = self._single.kernel_constants
+        start, gp, low, high, tk = self._single.kernel_constants
         return (
-            self._s, self._acts, self._modes, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, start,
-            self._step, self._single.wind.kernel, self._wdata, self._wrng, self._next_rng,
-            self._next_start, self._out, self._status, low, high, scale, self._res,
-            self.autoreset_mode == AutoresetMode.SAME_STEP, self._final_res,
+            self._s, self._g, self._acts, self._modes, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi,
+            start, self._step, self._single.wind.kernel, self._wdata, self._wrng,
+            self._next_rng, self._next_start, self._out, self._status, gp, low, high, tk,
+            self._res, self.autoreset_mode == AutoresetMode.SAME_STEP, self._final_res,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ properties
@@ -154,10 +156,10 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         wrng, ia, ip, t0 = draw_start(gen, self.config, t_range)
         self._wrng[i] = wrng
         pa = self._single.arrays
-        start, low, high, scale = self._single.kernel_constants
+        start, gp, low, high, tk = self._single.kernel_constants
         pump_env_reset(
-            self._s[i], pa.pp, pa.alpha, pa.psi, start, ia, ip, t0, self._out[i], low, high,
-            scale, self._res[i],
+            self._s[i], self._g[i], pa.pp, pa.alpha, pa.psi, start, ia, ip, t0, self._out[i],
+            gp, low, high, tk, self._res[i],
         )  # fmt: skip
         self._draw_next_env(i, gen)
 
