@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from kitetow.analysis.sweep import learning_speed
 from kitetow.runs import load_metrics
 
 WINDS = {"linear": "linear shear", "gridded": "Couette flow"}
@@ -50,11 +51,9 @@ def trial_numbers(run: Path, window: int) -> dict[str, Any] | None:
         t = m["wall_time"].astype(float)
     else:  # tabular runs: wall time in proportion to the decisions
         t = dec / max(float(status["decisions"]), 1.0) * wall
-    w = min(window, n)
-    ma = np.convolve(d, np.ones(w) / w, mode="valid")
-    plateau = float(d[-max(n // 10, 1) :].mean())
-    hit = np.nonzero(ma >= 0.95 * plateau)[0]
-    i95 = int(hit[0]) + w - 1 if hit.size else n - 1
+    speed = learning_speed(d, dec, window)
+    plateau = float(speed["plateau_m"] or np.nan)
+    i95 = int(speed["episodes_to_95"] or n) - 1
     ev = _json(run / "eval" / "summary.json").get("learned", {})
     return {
         "episodes": n,

@@ -17,7 +17,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from kitetow.analysis.sweep import EVAL_COLUMNS, TRAIN_COLUMNS, sweep_table, write_sweep_report
+from kitetow.analysis.sweep import (
+    EVAL_COLUMNS,
+    SPEED_COLUMNS,
+    TRAIN_COLUMNS,
+    sweep_table,
+    write_sweep_report,
+)
 from kitetow.cli import app
 from kitetow.rl.trainer import Trainer
 from kitetow.runs import load_metrics, load_q_table
@@ -205,12 +211,18 @@ def test_killed_sweep_resumes_the_interrupted_trial(tmp_path: Path) -> None:
     m = load_metrics(b)
     for k in ref_metrics:
         np.testing.assert_array_equal(m[k], ref_metrics[k], err_msg=k)
+    # the report of a list-mode sweep groups the curves by the [[trial]] tables
+    columns, rows = sweep_table(out)
+    assert columns[:2] == ["trial", "listed"]
+    assert [r["listed"] for r in rows] == ["a", "b"]
+    files = write_sweep_report(out, tmp_path / "report")
+    assert [k for k in files if k.startswith("learning_curves")] == ["learning_curves_trial"]
 
 
 def test_report_has_a_row_per_trial(serial_sweep: tuple[Path, Path], tmp_path: Path) -> None:
     _, out = serial_sweep
     columns, rows = sweep_table(out)
-    assert columns == ["trial", "seed", "wind", "state", "status", *TRAIN_COLUMNS]
+    assert columns == ["trial", "seed", "wind", "state", "status", *TRAIN_COLUMNS, *SPEED_COLUMNS]
     assert [r["trial"] for r in rows] == ["seed=0_wind=constant", "seed=1_wind=constant"]
     assert [r["seed"] for r in rows] == [0, 1]
     assert all(r["decisions"] == TINY["train"]["budget_decisions"] for r in rows)

@@ -55,6 +55,7 @@ def test_listed_trials_crossed_with_axes_and_wind_tables(tmp_path: Path) -> None
     spec = load_sweep(path)
     names = [t.name for t in spec.trials]
     assert names == ["paper_seed=3", "paper_seed=4", "trial-1_seed=3", "trial-1_seed=4"]
+    assert [t.listed for t in spec.trials] == ["paper", "paper", "trial-1", "trial-1"]
     assert spec.trials[0].config.wind.velocity == (10.0, 0.0, 0.0)  # the base's wind
     log = spec.trials[2].config.wind
     assert (log.kind, log.v_ref, log.z0) == ("log", 3.0, 0.1)  # the base's velocity dropped

@@ -4,12 +4,15 @@
 policy on ``evaluate.episodes`` test episodes of ``evaluate.duration``, seed = run seed + 1),
 run after training when the sweep file says ``evaluate = true``.
 
-:func:`sweep_table` gathers one row per trial: its name, the value of every swept key, its
-state, the final numbers of ``summary.json`` and, if present, the evaluation of
-``eval/summary.json``. :func:`write_sweep_report` writes it as ``trials.csv`` (and
-``trials.parquet`` when pyarrow is installed), ``report.md`` / ``report.html`` with the table,
-and ``figures/learning_curves_<axis>.png/.pdf``: the learning curves grouped by each swept key
-but the seed, median and min-max band over the other trials of the group (seeds).
+:func:`sweep_table` gathers one row per trial: its name (and, in list mode, the name of its
+``[[trial]]`` table), the value of every swept key, its state, the final numbers of
+``summary.json``, the learning speed of its training curve (:func:`learning_speed`) and, if
+present, the evaluation of ``eval/summary.json``. :func:`write_sweep_report` writes it as
+``trials.csv`` (and ``trials.parquet`` when pyarrow is installed), ``report.md`` /
+``report.html`` with the table, and the learning curves, median and min-max band over the
+trials of a group (the seeds): in grid mode ``figures/learning_curves_<axis>.png/.pdf``
+grouped by each swept key but the seed; in list mode grouped by the ``[[trial]]`` tables, one
+figure per value of each other axis (``learning_curves_trial_<axis>=<value>``).
 """
 
 from __future__ import annotations
@@ -17,12 +20,14 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from kitetow._plotting import moving_average
 from kitetow._run_files import EVAL_DIR, METRICS_DIR, SUMMARY_FILE
 from kitetow.analysis.figures import grouped_learning_curves_figure, save_figure
 from kitetow.analysis.policy import MANOEUVRE_KEYS, manoeuvre_summary
@@ -50,6 +55,9 @@ TRAIN_COLUMNS: tuple[str, ...] = (
     "final_mean_length",
     "total_crashes",
 )
+_UNSAFE = re.compile(r"[^A-Za-z0-9._=+-]+")
+#: Columns of :func:`learning_speed` (training distance of a complete run).
+SPEED_COLUMNS: tuple[str, ...] = ("plateau_m", "episodes_to_95", "decisions_to_95")
 #: Columns from ``eval/summary.json`` (learned policy) and the manoeuvre of ``eval/learned.nc``
 #: (:func:`~kitetow.analysis.policy.manoeuvre_summary`), prefixed ``eval_``.
 EVAL_COLUMNS: tuple[str, ...] = (
@@ -75,6 +83,43 @@ def evaluate_trial(run_dir: Path) -> dict[str, Any]:
     settings = EvalSettings.from_config(load_run_config(run_dir))
     out = evaluate_run(run_dir, ["learned"], settings)
     return summary(out["learned"])
+
+
+def learning_speed(
+    distance: Sequence[float] | np.ndarray,
+    decisions: Sequence[float] | np.ndarray,
+    window: int,
+    fraction: float = 0.95,
+) -> dict[str, float | int | None]:
+    """How fast a training curve learns: ``plateau_m``, the mean distance of the last 10 % of
+    the episodes [m]; ``episodes_to_95`` and ``decisions_to_95``, the episode (counted from 1)
+    and the decision count at the end of it at which the ``window``-episode moving average
+    first reaches ``fraction`` of the plateau (the first ``window - 1`` episodes are skipped:
+    their average is of fewer episodes). None where the curve has no finite distance or never
+    gets there."""
+    d = np.asarray(distance, dtype=np.float64)
+    dec = np.asarray(decisions, dtype=np.float64)
+    none: dict[str, float | int | None] = dict.fromkeys(SPEED_COLUMNS)
+    if d.size == 0 or not np.isfinite(d).all():
+        return none
+    w = max(1, min(int(window), d.size))
+    plateau = float(d[-max(d.size // 10, 1) :].mean())
+    ma = moving_average(d, w)[w - 1 :]
+    hit = np.nonzero(ma >= fraction * plateau)[0]
+    out: dict[str, float | int | None] = {**none, "plateau_m": plateau}
+    if hit.size:
+        i = int(hit[0]) + w - 1
+        out["episodes_to_95"] = i + 1
+        out["decisions_to_95"] = int(dec[i])
+    return out
+
+
+def _speed(run_dir: Path, status: str | None) -> dict[str, float | int | None]:
+    if status != "complete" or not (run_dir / METRICS_DIR).is_dir():
+        return dict.fromkeys(SPEED_COLUMNS)
+    m = load_metrics(run_dir)
+    window = load_run_config(run_dir).train.moving_average_episodes
+    return learning_speed(m["distance"], m["decisions"], window)
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -110,21 +155,23 @@ def _cell(value: Any) -> Any:
 def sweep_table(sweep_dir: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
     """Columns and rows (one per trial) of the sweep in ``sweep_dir``; a missing number is None.
 
-    Columns: ``trial``, every key set by a trial (dotted, as in the sweep file), ``state``
-    (last state in the manifest), ``status`` (of the run directory), :data:`TRAIN_COLUMNS`,
-    and ``eval_*`` (:data:`EVAL_COLUMNS`) when some trial was evaluated.
+    Columns: ``trial``, ``listed`` (list mode: the name of the trial's ``[[trial]]`` table),
+    every key set by a trial (dotted, as in the sweep file), ``state`` (last state in the
+    manifest), ``status`` (of the run directory), :data:`TRAIN_COLUMNS`,
+    :data:`SPEED_COLUMNS` and ``eval_*`` (:data:`EVAL_COLUMNS`) when some trial was evaluated.
     """
     sweep_dir = Path(sweep_dir)
     manifest = read_manifest(sweep_dir)
     keys: dict[str, None] = {}
     for entry in manifest["trials"]:
         keys.update(dict.fromkeys(entry["values"]))
+    listed = any("listed" in e for e in manifest["trials"])
     rows: list[dict[str, Any]] = []
     any_eval = False
     for entry in manifest["trials"]:
         name = entry["name"]
         run_dir = sweep_dir / TRIALS_DIR / name
-        row: dict[str, Any] = {"trial": name}
+        row: dict[str, Any] = {"trial": name, "listed": entry.get("listed")}
         for k in keys:
             row[k] = _cell(entry["values"].get(k))
         row["state"] = manifest.get("states", {}).get(name, {}).get("state")
@@ -132,6 +179,7 @@ def sweep_table(sweep_dir: str | Path) -> tuple[list[str], list[dict[str, Any]]]
         summ = _read_json(run_dir / SUMMARY_FILE)
         for c in TRAIN_COLUMNS:
             row[c] = summ.get(c)
+        row.update(_speed(run_dir, row["status"]))
         ev = _read_json(run_dir / EVAL_DIR / SUMMARY_FILE).get("learned")
         if isinstance(ev, dict):
             any_eval = True
@@ -139,7 +187,8 @@ def sweep_table(sweep_dir: str | Path) -> tuple[list[str], list[dict[str, Any]]]
         for c in EVAL_COLUMNS:
             row[f"eval_{c}"] = ev.get(c) if isinstance(ev, dict) else None
         rows.append(row)
-    columns = ["trial", *keys, "state", "status", *TRAIN_COLUMNS]
+    columns = ["trial", *(["listed"] if listed else []), *keys, "state", "status"]
+    columns += [*TRAIN_COLUMNS, *SPEED_COLUMNS]
     if any_eval:
         columns += [f"eval_{c}" for c in EVAL_COLUMNS]
     return columns, [{c: r[c] for c in columns} for r in rows]
@@ -195,6 +244,9 @@ def learning_curves(
 
 def _group_axes(manifest: dict[str, Any], group_by: str | None) -> list[str]:
     keys: dict[str, None] = {}
+    listed = all("listed" in e for e in manifest["trials"]) and bool(manifest["trials"])
+    if listed:
+        keys["trial"] = None
     for entry in manifest["trials"]:
         keys.update(dict.fromkeys(entry["values"]))
     if group_by is not None:
@@ -204,7 +256,26 @@ def _group_axes(manifest: dict[str, Any], group_by: str | None) -> list[str]:
                 f"{', '.join(keys) or '(none)'}"
             )
         return [group_by]
+    if listed:  # the [[trial]] tables are the comparison; the seeds make the band
+        return ["trial"]
     return [k for k in keys if k != "seed"]
+
+
+def _facets(manifest: dict[str, Any], axis: str) -> list[tuple[str, list[str]]]:
+    """The figures of a grouping by the [[trial]] tables: (stem suffix, trials) for each value
+    of each other axis but the seed, or one figure with every trial."""
+    entries = manifest["trials"]
+    others = [k for k in manifest.get("axes", {}) if k not in ("seed", axis)]
+    if axis != "trial" or not others:
+        return [("", [e["name"] for e in entries])]
+    out: list[tuple[str, list[str]]] = []
+    for k in others:
+        by: dict[str, list[str]] = {}
+        for e in entries:
+            label = _UNSAFE.sub("-", _fmt(_cell(e["values"].get(k)))).strip("-")
+            by.setdefault(f"_{k}={label}", []).append(e["name"])
+        out += list(by.items())
+    return out
 
 
 def write_sweep_report(
@@ -240,26 +311,31 @@ def write_sweep_report(
         cfg = load_run_config(sweep_dir / TRIALS_DIR / next(iter(curves)))
         w, duration = cfg.train.moving_average_episodes, cfg.episode.duration
     w = w if window is None else int(window)
-    figs: list[tuple[str, str]] = []
+    figs: list[tuple[str, str, str]] = []
     (out / "figures").mkdir(exist_ok=True)
-    values = {e["name"]: e["values"] for e in manifest["trials"]}
+    values = {
+        e["name"]: {**e["values"], "trial": e.get("listed", e["name"])} for e in manifest["trials"]
+    }
     for axis in axes or ["all"]:
-        groups: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-        for name, curve in curves.items():
-            label = (
-                "all trials" if axis == "all" else f"{axis} = {_fmt(_cell(values[name].get(axis)))}"
-            )
-            groups.setdefault(label, []).append(curve)
-        if not groups:
-            continue
-        stem = "learning_curves" if axis == "all" else f"learning_curves_{axis}"
-        fig = grouped_learning_curves_figure(
-            groups, w, episode_duration=duration,
-            title=f"learning curves by {axis}" if axis != "all" else "learning curves",
-        )  # fmt: skip
-        save_figure(fig, str(out / "figures" / stem))
-        files[stem] = out / "figures" / f"{stem}.png"
-        figs.append((f"figures/{stem}.png", stem))
+        for suffix, members in _facets(manifest, axis):
+            groups: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+            for name in members:
+                if name not in curves:
+                    continue
+                value = _fmt(_cell(values[name].get(axis)))
+                label = "all trials" if axis == "all" else f"{axis} = {value}"
+                groups.setdefault(label, []).append(curves[name])
+            if not groups:
+                continue
+            stem = "learning_curves" if axis == "all" else f"learning_curves_{axis}{suffix}"
+            title = "learning curves" if axis == "all" else f"learning curves by {axis}"
+            fig = grouped_learning_curves_figure(
+                groups, w, episode_duration=duration,
+                title=title + (f" ({suffix[1:]})" if suffix else ""),
+            )  # fmt: skip
+            save_figure(fig, str(out / "figures" / stem))
+            files[stem] = out / "figures" / f"{stem}.png"
+            figs.append((f"figures/{stem}.png", axis, suffix[1:]))
 
     blocks = [
         h1("Sweep report"),
@@ -272,13 +348,14 @@ def write_sweep_report(
     ]
     if figs:
         blocks.append(h2("Learning curves"))
-        for path, stem in figs:
-            axis = stem.removeprefix("learning_curves").lstrip("_") or "all trials"
+        for path, axis, facet in figs:
+            by = "all trials" if axis == "all" else axis
+            where = f" ({facet})" if facet else ""
             blocks.append(
                 figure(
                     path,
-                    f"{w}-episode moving average of the distance, grouped by {axis}: median "
-                    "and min-max band over the trials of each group",
+                    f"{w}-episode moving average of the distance{where}, grouped by {by}: "
+                    "median and min-max band over the trials of each group",
                 )
             )
     md, html = write_report(blocks, out, "kitetow sweep report")

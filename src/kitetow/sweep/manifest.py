@@ -17,7 +17,7 @@ from typing import Any
 from kitetow._io import write_json
 from kitetow._run_files import CONFIG_FILE
 from kitetow.config import Config, load_config
-from kitetow.sweep.spec import SweepError, SweepSpec, values_json
+from kitetow.sweep.spec import SweepError, SweepSpec, Trial, values_json
 
 MANIFEST_FILE = "sweep.json"
 TRIALS_DIR = "trials"
@@ -50,6 +50,15 @@ def read_manifest(sweep_dir: str | Path) -> dict[str, Any]:
     return data
 
 
+def manifest_entry(t: Trial) -> dict[str, Any]:
+    """A trial's entry in the manifest: name, keys, configuration digest and, in list mode,
+    the name of its ``[[trial]]`` table (``listed``)."""
+    entry = {"name": t.name, "values": values_json(t.values), "config_sha256": t.config_sha256}
+    if t.listed is not None:
+        entry["listed"] = t.listed
+    return entry
+
+
 def new_manifest(spec: SweepSpec) -> dict[str, Any]:
     """The manifest of a sweep that has not started."""
     return {
@@ -59,10 +68,7 @@ def new_manifest(spec: SweepSpec) -> dict[str, Any]:
         "mode": spec.mode,
         "evaluate": spec.evaluate,
         "axes": values_json(spec.axes),
-        "trials": [
-            {"name": t.name, "values": values_json(t.values), "config_sha256": t.config_sha256}
-            for t in spec.trials
-        ],
+        "trials": [manifest_entry(t) for t in spec.trials],
         "states": {t.name: {"state": "queued"} for t in spec.trials},
     }
 
@@ -114,13 +120,12 @@ def check_against(spec: SweepSpec, manifest: dict[str, Any], sweep_dir: Path) ->
             )
     known = {e["name"] for e in manifest["trials"]}
     out = dict(manifest)
-    out["trials"] = list(manifest["trials"])
+    # entries of an earlier kitetow may lack "listed": take it from the spec
+    out["trials"] = [{**e, **manifest_entry(new[e["name"]])} for e in manifest["trials"]]
     out["states"] = dict(manifest.get("states", {}))
     for t in spec.trials:
         if t.name not in known:
-            out["trials"].append(
-                {"name": t.name, "values": values_json(t.values), "config_sha256": t.config_sha256}
-            )
+            out["trials"].append(manifest_entry(t))
             out["states"][t.name] = {"state": "queued"}
     out["sweep_file"] = str(spec.path.resolve())
     out["axes"] = values_json(spec.axes)

@@ -47,11 +47,14 @@ class SweepError(ValueError):
 
 @dataclass(frozen=True)
 class Trial:
-    """One trial of a sweep: its name (a directory name), the keys it sets and its config."""
+    """One trial of a sweep: its name (a directory name), the keys it sets and its config;
+    ``listed``: the name of its ``[[trial]]`` table in list mode (None in grid mode), shared by
+    the trials that cross it with ``[axes]``."""
 
     name: str
     values: dict[str, Any]
     config: Config
+    listed: str | None = None
 
     @property
     def config_sha256(self) -> str:
@@ -289,12 +292,14 @@ def load_sweep(path: str | Path) -> SweepSpec:
             )
         if not axes:
             raise SweepError(f'{file}: axes: missing; mode = "grid" expects an [axes] table')
-        rows = _grid_rows(axes)
+        rows: list[tuple[str, dict[str, Any], str | None]] = [
+            (n, v, None) for n, v in _grid_rows(axes)
+        ]
     else:
-        rows = _list_rows(listed, axes, file)
+        rows = list(_list_rows(listed, axes, file))
 
     seen: dict[str, int] = {}
-    for i, (name, _) in enumerate(rows):
+    for i, (name, _, _) in enumerate(rows):
         if name in seen:
             raise SweepError(
                 f"{file}: trial {name!r}: duplicate trial name (trials {seen[name]} and {i}); "
@@ -305,7 +310,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
 
     root = file.resolve().parent
     trials: list[Trial] = []
-    for name, values in rows:
+    for name, values, table_name in rows:
         where = f"{file}: trial {name}"
         data = copy.deepcopy(base)
         for key, value in values.items():
@@ -315,7 +320,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
             config = parse_config(data, source=f"{file} (trial {name})")
         except ConfigError as err:
             raise SweepError(str(err)) from None
-        trials.append(Trial(name, values, config))
+        trials.append(Trial(name, values, config, table_name))
     return SweepSpec(file, mode, axes, trials, evaluate, cpus, base)
 
 
@@ -327,11 +332,12 @@ def _grid_rows(axes: Mapping[str, list[Any]]) -> list[tuple[str, dict[str, Any]]
 
 def _list_rows(
     listed: Any, axes: Mapping[str, list[Any]], file: Path
-) -> list[tuple[str, dict[str, Any]]]:
+) -> list[tuple[str, dict[str, Any], str]]:
+    """(trial name, keys it sets, name of its [[trial]] table) of a list-mode sweep."""
     if not isinstance(listed, list) or not listed:
         raise SweepError(f'{file}: trial: missing or empty; mode = "list" expects [[trial]] tables')
     width = len(str(len(listed) - 1))
-    rows: list[tuple[str, dict[str, Any]]] = []
+    rows: list[tuple[str, dict[str, Any], str]] = []
     for i, table in enumerate(listed):
         if not isinstance(table, dict):
             raise SweepError(f"{file}: trial[{i}] = {_show(table)}: expected a table")
@@ -342,11 +348,11 @@ def _list_rows(
                 f"{file}: trial[{i}].name = {_show(name)}: expected a name of letters, digits "
                 "and . _ = + - (it names the trial's directory)"
             )
-        rows.append((name, _flatten(table)))  # no keys: the base itself
+        rows.append((name, _flatten(table), name))  # no keys: the base itself
     if not axes:
         return rows
     crossed = []
-    for (name, values), (suffix, axis_values) in itertools.product(rows, _grid_rows(axes)):
+    for (name, values, _), (suffix, axis_values) in itertools.product(rows, _grid_rows(axes)):
         clash = set(values) & set(axis_values)
         if clash:
             key = sorted(clash)[0]
@@ -354,7 +360,7 @@ def _list_rows(
                 f"{file}: trial {name}: {key} is set by the trial and by axes.{key}; expected "
                 "each key in one place"
             )
-        crossed.append((f"{name}_{suffix}", {**values, **axis_values}))
+        crossed.append((f"{name}_{suffix}", {**values, **axis_values}, name))
     return crossed
 
 
