@@ -69,3 +69,19 @@ def test_cache_info_and_clean(tmp_path: Path) -> None:
     assert "1 cache directory removed" in r.stdout
     assert run("clean", "--all").returncode == 0
     assert not here.exists()
+
+
+def test_help_keeps_units_and_placeholders() -> None:
+    # help strings hold units in brackets and placeholders in capitals; the help renderer
+    # must not take them for markup
+    from typer.testing import CliRunner
+
+    from kitetow.cli import app
+
+    runner = CliRunner()
+    sim = runner.invoke(app, ["simulate", "--help"], env={"COLUMNS": "200"})
+    assert sim.exit_code == 0
+    assert "flight time [s]" in sim.output
+    assert "attack angle [deg]" in sim.output
+    train = runner.invoke(app, ["train", "--help"], env={"COLUMNS": "200"})
+    assert "runs/STEM-TIME" in train.output

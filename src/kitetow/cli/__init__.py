@@ -13,13 +13,18 @@ import typer
 from kitetow.cli._errors import Group
 
 app = typer.Typer(
+    rich_markup_mode="markdown",
     cls=Group,
     name="kitetow",
     help="Kite-towed vehicle simulation, turbulent wind and RL control (Orzan et al.).",
     no_args_is_help=True,
     pretty_exceptions_show_locals=False,
 )
-wind_app = typer.Typer(help="Wind fields: generate, inspect, convert.", no_args_is_help=True)
+wind_app = typer.Typer(
+    rich_markup_mode="markdown",
+    help="Wind fields: generate, inspect, convert.",
+    no_args_is_help=True,
+)
 app.add_typer(wind_app, name="wind")
 
 # Command modules register themselves on the apps above; each owns one group of commands.

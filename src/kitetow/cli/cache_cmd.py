@@ -12,7 +12,11 @@ from rich.console import Console
 from kitetow import _jit
 
 console = Console()
-cache_app = typer.Typer(help="The compiled-kernel cache: show, clean.", no_args_is_help=True)
+cache_app = typer.Typer(
+    rich_markup_mode="markdown",
+    help="The compiled-kernel cache: show, clean.",
+    no_args_is_help=True,
+)
 
 
 def _size(path: Path) -> tuple[int, int]:

@@ -12,7 +12,11 @@ from kitetow.cli._errors import message_of, print_error
 from kitetow.config import Config, dump_config, load_config
 
 console = Console()
-config_app = typer.Typer(help="Configuration files: dump defaults, validate.", no_args_is_help=True)
+config_app = typer.Typer(
+    rich_markup_mode="markdown",
+    help="Configuration files: dump defaults, validate.",
+    no_args_is_help=True,
+)
 
 
 @config_app.command("dump")

@@ -13,6 +13,7 @@ from rich.console import Console
 console = Console(stderr=True)
 
 deeprl_app = typer.Typer(
+    rich_markup_mode="markdown",
     help="Deep-RL baselines (stable-baselines3 DQN, PPO, SAC, TD3): train, evaluate.",
     no_args_is_help=True,
 )
@@ -25,7 +26,7 @@ def train_cmd(
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="run directory to create (default runs/<stem>-<time>)"),
+        typer.Option("--out", "-o", help="run directory to create (default runs/STEM-TIME)"),
     ] = None,
     resume: Annotated[
         Path | None, typer.Option("--resume", help="continue the run in this directory")

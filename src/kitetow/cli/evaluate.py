@@ -9,6 +9,7 @@ from typing import Annotated, Any, cast
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from kitetow.cli._errors import check_number, fail, printer
@@ -58,7 +59,7 @@ def evaluate_cmd(
         str | None,
         typer.Option(
             help="fly in another wind: a kind with its defaults (constant, linear, log, "
-            "lognoise, ...) or a TOML file with a \\[wind] table (e.g. another run's config.toml); "
+            "lognoise, ...) or a TOML file with a [wind] table (e.g. another run's config.toml); "
             "needs --out"
         ),
     ] = None,
@@ -70,7 +71,7 @@ def evaluate_cmd(
     ] = None,
     progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
 ) -> None:
-    """Greedy rollouts of a trained run on test episodes; writes RUN/eval/<policy>.nc.
+    """Greedy rollouts of a trained run on test episodes; writes RUN/eval/POLICY.nc.
 
     Every policy sees the same test episodes (same seed). In a deep-RL run, 'learned' is its
     model (predict, deterministic) on those episodes; 'mixed' needs a Q table. Per episode: distance along x, path
@@ -131,7 +132,7 @@ def evaluate_cmd(
     where = "" if test_wind is None else f" in wind {test_wind.name}"
     tab = Table(title=f"{settings.episodes} test episodes of {settings.duration:g} s{where}")
     for col in ("policy", "median [m]", "mean [m]", "Q1-Q3 [m]", "crashes", "power [W]"):
-        tab.add_column(col)
+        tab.add_column(escape(col))
     for name, ds in evals.items():
         s = summary(ds)
         tab.add_row(
@@ -238,7 +239,7 @@ def generalize_cmd(
             "--wind",
             "-w",
             help="a test wind: a kind with its defaults (constant, linear, log, lognoise, ...) "
-            "or a TOML file with a \\[wind] table (e.g. a run's config.toml); repeat for several",
+            "or a TOML file with a [wind] table (e.g. a run's config.toml); repeat for several",
         ),
     ],
     out: Annotated[Path, typer.Option(help="output folder (new, or an earlier matrix)")],
@@ -249,7 +250,7 @@ def generalize_cmd(
         int | None, typer.Option(help="test episodes (default each run's evaluate.episodes) [-]")
     ] = None,
     length: Annotated[
-        float | None, typer.Option(help="test episode length (default evaluate.duration) \\[s]")
+        float | None, typer.Option(help="test episode length (default evaluate.duration) [s]")
     ] = None,
     protocol: Annotated[str, typer.Option(help=_PROTOCOL_HELP)] = "random",
     seed: Annotated[
@@ -297,7 +298,7 @@ def generalize_cmd(
         raise typer.Exit(130) from None
     tab = Table(title=f"policy {policy} in other winds")
     for col in ("run", "test wind", "median [m]", "Q1-Q3 [m]", "crashes", "height [m]"):
-        tab.add_column(col)
+        tab.add_column(escape(col))
     for r in res.rows:
         if r["error"]:
             tab.add_row(r["train_run"], r["test_wind"], "-", "-", "-", "-")

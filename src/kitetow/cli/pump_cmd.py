@@ -12,6 +12,7 @@ from rich.console import Console
 
 console = Console(stderr=True)
 pump_app = typer.Typer(
+    rich_markup_mode="markdown",
     help="Pumping ground station: SARSA training and evaluation against the hand-written "
     "controllers.",
     no_args_is_help=True,
@@ -35,7 +36,7 @@ def train_cmd(
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="run directory to create (default runs/pump-<time>)"),
+        typer.Option("--out", "-o", help="run directory to create (default runs/pump-TIME)"),
     ] = None,
     resume: Annotated[
         Path | None, typer.Option("--resume", help="continue the run in this directory")

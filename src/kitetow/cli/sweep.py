@@ -13,7 +13,9 @@ from kitetow.cli._errors import check_number, fail, printer
 
 console = Console(stderr=True)
 sweep_app = typer.Typer(
-    help="Sweeps: many training runs from one TOML file (docs/sweep.md).", no_args_is_help=True
+    rich_markup_mode="markdown",
+    help="Sweeps: many training runs from one TOML file (docs/sweep.md).",
+    no_args_is_help=True,
 )
 
 
@@ -43,7 +45,7 @@ def sweep_run_cmd(
     ] = None,
     progress: Annotated[bool, typer.Option(help="show the overall progress bar")] = True,
 ) -> None:
-    """Train every trial of SWEEP_FILE in OUT/trials/<name>, each an ordinary run directory.
+    """Train every trial of SWEEP_FILE in OUT/trials/NAME, each an ordinary run directory.
 
     Every trial configuration is checked before the first trial starts. Running the same
     command again continues: finished trials are skipped, interrupted ones resume from their

@@ -20,7 +20,7 @@ def train_cmd(
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="run directory to create (default runs/<stem>-<time>)"),
+        typer.Option("--out", "-o", help="run directory to create (default runs/STEM-TIME)"),
     ] = None,
     resume: Annotated[
         Path | None, typer.Option("--resume", help="continue the run in this directory")

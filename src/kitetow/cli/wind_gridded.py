@@ -68,7 +68,7 @@ def stats(
         "TI [%]",
         "<u'w'> [m²/s²]",
     ):
-        table.add_column(col, justify="right")
+        table.add_column(escape(col), justify="right")
     for i, z in enumerate(st["z_kite"].values):
         table.add_row(
             f"{z:.1f}",
