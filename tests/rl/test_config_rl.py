@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import tomllib
 from importlib import resources
 from pathlib import Path
 
 import pytest
 
-from kitetow.config import Config, ConfigError, load_config
+from kitetow.config import Config, ConfigError, SarsaConfig, dump_config, load_config, parse_config
 
 
 def _defaults() -> list[Path]:
@@ -55,3 +56,21 @@ def _parse(data: dict[str, object]) -> Config:
     from kitetow.config import parse_config
 
     return parse_config(data)
+
+
+def test_the_fast_preset_fills_what_the_file_leaves_out() -> None:
+    cfg = parse_config({"sarsa": {"preset": "fast"}, "train": {"budget_decisions": 12_000_000}})
+    assert cfg.train.n_envs == 32
+    assert cfg.sarsa.lr_n0 == pytest.approx(1e4 * 12e6 / 6e8)
+    assert cfg.sarsa.algorithm == "sarsa"
+    # a key the file sets wins; the dumped configuration loads to the same one
+    own = parse_config({"sarsa": {"preset": "fast", "lr_n0": 50.0}, "train": {"n_envs": 4}})
+    assert (own.sarsa.lr_n0, own.train.n_envs) == (50.0, 4)
+    assert parse_config(tomllib.loads(dump_config(cfg))) == cfg
+    # built from models: the same
+    assert Config(sarsa=SarsaConfig(preset="fast")).train.n_envs == 32
+    # "paper" and no preset are the defaults; without a preset the file is unchanged
+    assert parse_config({"sarsa": {"preset": "paper"}}).sarsa.lr_n0 == Config().sarsa.lr_n0
+    assert "preset" not in dump_config(Config())
+    with pytest.raises(ConfigError, match=r"sarsa\.preset"):
+        parse_config({"sarsa": {"preset": "fastest"}})

@@ -47,6 +47,7 @@ from kitetow.config.rl import (
     RewardConfig,
     SarsaConfig,
     TrainConfig,
+    apply_sarsa_preset,
 )
 from kitetow.config.wind import (
     Z_MAX_TETHER,
@@ -128,6 +129,12 @@ class Config(StrictModel):
             if data.get(optional, 0) is None:
                 del data[optional]
         return data
+
+    @model_validator(mode="before")
+    @classmethod
+    def _presets(cls, data: Any) -> Any:
+        """Fill in the keys of ``sarsa.preset`` that the configuration leaves out."""
+        return apply_sarsa_preset(data) if isinstance(data, dict) else data
 
     @field_validator("wind")
     @classmethod

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -20,6 +20,10 @@ from kitetow.constants import DEG
 REWARD_NAMES: tuple[str, ...] = ("x_velocity", "horizontal_speed", "displacement")
 #: Learners registered in :mod:`kitetow.rl.sarsa` (same order as their codes).
 ALGORITHM_NAMES: tuple[str, ...] = ("sarsa", "expected_sarsa", "sarsa_lambda", "q_learning")
+#: Named presets of the learner (``sarsa.preset``); :func:`sarsa_preset` says what each sets.
+SARSA_PRESETS: tuple[str, ...] = ("paper", "fast")
+#: The paper's budget and learning-rate visit scale, the reference of the scaled schedules.
+PAPER_BUDGET, PAPER_LR_N0 = 600_000_000, 1e4
 
 
 class ObservationConfig(StrictModel):
@@ -94,6 +98,49 @@ class RewardConfig(StrictModel):
         return self.direction_deg * DEG
 
 
+def sarsa_preset(name: str, budget: int) -> dict[str, dict[str, Any]]:
+    """The keys a preset sets, by section, for a budget of ``budget`` decisions; a key the
+    configuration sets itself wins (the preset fills only what it leaves out).
+
+    ``"paper"``: nothing (the defaults are the paper's algorithm). ``"fast"``: the learner
+    that reached the paper's plateau soonest at a sixtieth of its budget (docs/results.md,
+    "Faster learning"): K = 32 environments sharing the table, the learning-rate visit scale
+    n0 scaled with the budget (n0 = 1e4 N / 6e8, at least 1), the rest the paper's.
+    """
+    if name == "fast":
+        return {
+            "sarsa": {"lr_n0": max(PAPER_LR_N0 * budget / PAPER_BUDGET, 1.0)},
+            "train": {"n_envs": 32},
+        }
+    return {}
+
+
+def apply_sarsa_preset(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` (the raw configuration tree; sections as dicts or as models) with the keys of
+    its ``sarsa.preset`` filled in where it leaves them out (:func:`sarsa_preset`)."""
+
+    def explicit(section: Any) -> dict[str, Any]:
+        if isinstance(section, StrictModel):
+            return {k: getattr(section, k) for k in section.model_fields_set}
+        return dict(section) if isinstance(section, dict) else {}
+
+    sarsa = data.get("sarsa")
+    name = sarsa.get("preset") if isinstance(sarsa, dict) else getattr(sarsa, "preset", None)
+    if name not in SARSA_PRESETS:
+        return data  # None, or an unknown name that the field's check names
+    train = explicit(data.get("train"))
+    budget = train.get("budget_decisions", TrainConfig.model_fields["budget_decisions"].default)
+    try:
+        budget = int(budget)
+    except (TypeError, ValueError):
+        return data  # the field's check names it
+    out = dict(data)
+    for section, values in sarsa_preset(name, budget).items():
+        given = explicit(out.get(section))
+        out[section] = {**values, **given}
+    return out
+
+
 class SarsaConfig(StrictModel):
     """Tabular SARSA and its schedules (spec 3.5).
 
@@ -102,6 +149,13 @@ class SarsaConfig(StrictModel):
     decision counter, eps_c = eps_c_fraction N and t_b = eps_burn_fraction N for a budget N.
     """
 
+    preset: Literal["paper", "fast"] | None = Field(
+        None,
+        description=(
+            "named learner preset: keys it sets where the file does not ('fast': 32 "
+            "environments sharing the table, lr_n0 = 1e4 budget / 6e8; docs/results.md) [-]"
+        ),
+    )
     algorithm: str = Field(
         "sarsa",
         description="learner: 'sarsa' (paper), 'expected_sarsa', 'sarsa_lambda' or 'q_learning' [-]",
