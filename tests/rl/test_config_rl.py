@@ -62,7 +62,7 @@ def test_the_fast_preset_fills_what_the_file_leaves_out() -> None:
     cfg = parse_config({"sarsa": {"preset": "fast"}, "train": {"budget_decisions": 12_000_000}})
     assert cfg.train.n_envs == 32
     assert cfg.sarsa.lr_n0 == pytest.approx(1e4 * 12e6 / 6e8)
-    assert cfg.sarsa.algorithm == "sarsa"
+    assert cfg.sarsa.algorithm == "sarsa_lambda"
     # a key the file sets wins; the dumped configuration loads to the same one
     own = parse_config({"sarsa": {"preset": "fast", "lr_n0": 50.0}, "train": {"n_envs": 4}})
     assert (own.sarsa.lr_n0, own.train.n_envs) == (50.0, 4)

@@ -103,13 +103,17 @@ def sarsa_preset(name: str, budget: int) -> dict[str, dict[str, Any]]:
     configuration sets itself wins (the preset fills only what it leaves out).
 
     ``"paper"``: nothing (the defaults are the paper's algorithm). ``"fast"``: the learner
-    that reached the paper's plateau soonest at a sixtieth of its budget (docs/results.md,
-    "Faster learning"): K = 32 environments sharing the table, the learning-rate visit scale
-    n0 scaled with the budget (n0 = 1e4 N / 6e8, at least 1), the rest the paper's.
+    that learned fastest and crashed least at a sixtieth of the paper's budget
+    (docs/results.md, "Learning faster than the paper"): SARSA(lambda) (lambda 0.9) with
+    K = 32 environments sharing the table and the learning-rate visit scale scaled with the
+    budget (n0 = 1e4 N / 6e8, at least 1), the schedules and the rest the paper's.
     """
     if name == "fast":
         return {
-            "sarsa": {"lr_n0": max(PAPER_LR_N0 * budget / PAPER_BUDGET, 1.0)},
+            "sarsa": {
+                "algorithm": "sarsa_lambda",
+                "lr_n0": max(PAPER_LR_N0 * budget / PAPER_BUDGET, 1.0),
+            },
             "train": {"n_envs": 32},
         }
     return {}
@@ -152,8 +156,9 @@ class SarsaConfig(StrictModel):
     preset: Literal["paper", "fast"] | None = Field(
         None,
         description=(
-            "named learner preset: keys it sets where the file does not ('fast': 32 "
-            "environments sharing the table, lr_n0 = 1e4 budget / 6e8; docs/results.md) [-]"
+            "named learner preset: keys it sets where the file does not ('fast': "
+            "sarsa_lambda, 32 environments sharing the table, lr_n0 = 1e4 budget / 6e8; "
+            "'paper': none; docs/results.md) [-]"
         ),
     )
     algorithm: str = Field(
