@@ -1,6 +1,6 @@
 """The faster-learning table of a ``fast.toml`` sweep directory (docs/results.md).
 
-    python studies/fast/table.py out/fast
+    python studies/fast/table.py out/fast [out/fast-preset ...]
 
 One row per (listed trial, wind), over the seeds: the median (and the range) of the seeds'
 test medians over 600 s, the test crashes of all seeds, the seeds whose greedy policy never
@@ -25,7 +25,7 @@ from kitetow.runs import load_metrics, load_run_config
 
 WINDS = {"constant": "constant 12 m/s", "linear": "linear shear", "gridded": "Couette flow"}
 PAPER_BUDGET_PLATEAU = {"linear": 3500.0, "gridded": 4360.0}
-_WIND = re.compile(r"_wind=(?P<wind>[a-z]+)_seed=\d+$")
+_SUFFIX = re.compile(r"(_wind=(?P<wind>[a-z]+))?_seed=\d+$")
 
 
 def episodes_to(run: Path, target: float) -> int | None:
@@ -37,15 +37,17 @@ def episodes_to(run: Path, target: float) -> int | None:
     return int(hit[0]) + w if hit.size else None
 
 
-def collect(sweep: Path) -> dict[tuple[str, str], list[dict[str, Any]]]:
+def collect(
+    sweep: Path, out: dict[tuple[str, str], list[dict[str, Any]]]
+) -> dict[tuple[str, str], list[dict[str, Any]]]:
+    """Add the finished, evaluated trials of ``sweep`` to ``out`` by (listed trial, wind)."""
     _, rows = sweep_table(sweep)
-    out: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in rows:
-        mt = _WIND.search(r["trial"])
+        mt = _SUFFIX.search(r["trial"])
         if r["status"] != "complete" or r.get("eval_crashes") is None or not mt:
             continue
         listed = r.get("listed") or r["trial"][: mt.start()]
-        wind = mt["wind"]
+        wind = mt["wind"] or load_run_config(sweep / "trials" / r["trial"]).wind.kind
         if wind in PAPER_BUDGET_PLATEAU:
             r["episodes_to_paper"] = episodes_to(
                 sweep / "trials" / r["trial"], 0.95 * PAPER_BUDGET_PLATEAU[wind]
@@ -63,9 +65,11 @@ def _med(rows: list[dict[str, Any]], key: str) -> str:
 
 def table(groups: dict[tuple[str, str], list[dict[str, Any]]], order: list[str]) -> str:
     lines = [
-        "| trial | wind | seeds | test median, 600 s (range) | test crashes | crash-free "
-        "seeds | plateau per 350 s | 95 % of it at: episodes / decisions | 95 % of the "
-        "6e8 plateau at: episodes |",
+        (
+            "| trial | wind | seeds | test median, 600 s (range) | test crashes | crash-free "
+            "seeds | plateau per 350 s | 95 % of it at: episodes / decisions | 95 % of the "
+            "6e8 plateau at: episodes |"
+        ),
         "|---|---|---|---|---|---|---|---|---|",
     ]
     winds = [w for w in WINDS if any(k[1] == w for k in groups)]
@@ -90,9 +94,11 @@ def table(groups: dict[tuple[str, str], list[dict[str, Any]]], order: list[str])
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("sweep", type=Path)
+    ap.add_argument("sweeps", type=Path, nargs="+", help="sweep directories")
     args = ap.parse_args()
-    groups = collect(args.sweep)
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for sweep in args.sweeps:
+        collect(sweep, groups)
     order: list[str] = []
     for name, _ in groups:
         if name not in order:
