@@ -20,7 +20,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -34,6 +33,7 @@ from kitetow.analysis.policy import MANOEUVRE_KEYS, manoeuvre_summary
 from kitetow.analysis.report import figure, h1, h2, para, table, write_report
 from kitetow.runs import load_metrics, load_run_config
 from kitetow.sweep import TRIALS_DIR, SweepError, read_manifest, trial_status
+from kitetow.sweep.spec import UNSAFE_NAME_CHARS
 
 #: What ``write_sweep_report`` writes into its folder (replaced only with ``overwrite``).
 REPORT_OUTPUTS: tuple[str, ...] = (
@@ -55,7 +55,6 @@ TRAIN_COLUMNS: tuple[str, ...] = (
     "final_mean_length",
     "total_crashes",
 )
-_UNSAFE = re.compile(r"[^A-Za-z0-9._=+-]+")
 #: Columns of :func:`learning_speed` (training distance of a complete run).
 SPEED_COLUMNS: tuple[str, ...] = ("plateau_m", "episodes_to_95", "decisions_to_95")
 #: Columns from ``eval/summary.json`` (learned policy) and the manoeuvre of ``eval/learned.nc``
@@ -272,7 +271,7 @@ def _facets(manifest: dict[str, Any], axis: str) -> list[tuple[str, list[str]]]:
     for k in others:
         by: dict[str, list[str]] = {}
         for e in entries:
-            label = _UNSAFE.sub("-", _fmt(_cell(e["values"].get(k)))).strip("-")
+            label = UNSAFE_NAME_CHARS.sub("-", _fmt(_cell(e["values"].get(k)))).strip("-")
             by.setdefault(f"_{k}={label}", []).append(e["name"])
         out += list(by.items())
     return out

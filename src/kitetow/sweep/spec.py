@@ -37,7 +37,8 @@ TOP_KEYS: tuple[str, ...] = ("base", "mode", "evaluate", "cpus_per_trial", "axes
 MODES: tuple[str, ...] = ("grid", "list")
 #: Characters of a trial name (it is a directory name).
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._=+-]*$")
-_UNSAFE = re.compile(r"[^A-Za-z0-9._=+-]+")
+#: Characters a trial name may not hold (replaced by "-" in names made from values).
+UNSAFE_NAME_CHARS = re.compile(r"[^A-Za-z0-9._=+-]+")
 
 
 class SweepError(ValueError):
@@ -215,7 +216,7 @@ def _grid_names(axes: Mapping[str, list[Any]]) -> list[str]:
     names = []
     for combo in itertools.product(*labels):
         parts = [f"{short[k]}={lab}" for k, lab in zip(axes, combo, strict=True)]
-        names.append(_UNSAFE.sub("-", "_".join(parts)))
+        names.append(UNSAFE_NAME_CHARS.sub("-", "_".join(parts)))
     return names
 
 
