@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow._jit import njit_inline
+from kitetow._jit import njit, njit_inline
 
 STATE_SIZE = 4
 _TWO_PI = 6.283185307179586
@@ -32,6 +32,67 @@ def seed_states(seed: int | np.random.SeedSequence, n: int) -> NDArray[np.uint64
             words[0] = np.uint64(0x9E3779B97F4A7C15)
         states[i] = words
     return states
+
+
+# numpy's SeedSequence (M. O'Neill's seed_seq hash on a pool of 4 uint32 words), compiled, for
+# entropy given as uint32 words: the state words it generates, equal to
+# ``SeedSequence(...).generate_state(4, np.uint64)`` (tests/test_rng.py). uint32 arithmetic
+# is done in uint64 and masked after every operation.
+_M32 = np.uint64(0xFFFFFFFF)
+_INIT_A, _MULT_A = np.uint64(0x43B0D7E5), np.uint64(0x931E8875)
+_INIT_B, _MULT_B = np.uint64(0x8B51F9DD), np.uint64(0x58F38DED)
+_MIX_L, _MIX_R = np.uint64(0xCA01F9DD), np.uint64(0x4973F715)
+_XSHIFT = np.uint64(16)
+_POOL = 4
+
+
+@njit_inline
+def _hashmix(value: np.uint64, hc: np.uint64) -> tuple[np.uint64, np.uint64]:
+    """(hashed value, next hash constant)."""
+    value = value ^ hc
+    hc = (hc * _MULT_A) & _M32
+    value = (value * hc) & _M32
+    return value ^ (value >> _XSHIFT), hc
+
+
+@njit_inline
+def _mix(x: np.uint64, y: np.uint64) -> np.uint64:
+    r = ((_MIX_L * x) - (_MIX_R * y)) & _M32
+    return r ^ (r >> _XSHIFT)
+
+
+@njit
+def seed_sequence_state(entropy: NDArray[np.uint64], out: NDArray[np.uint64]) -> None:
+    """The ``out.size`` uint64 words of ``SeedSequence``'s ``generate_state`` for the assembled
+    entropy ``entropy`` (uint32 values: the words of the entropy, then of the spawn key; at
+    least the pool size of 4), with the all-zero state replaced as in :func:`seed_states`."""
+    pool = np.empty(_POOL, dtype=np.uint64)
+    hc = _INIT_A
+    for i in range(_POOL):
+        pool[i], hc = _hashmix(entropy[i], hc)
+    for i_src in range(_POOL):
+        for i_dst in range(_POOL):
+            if i_src != i_dst:
+                h, hc = _hashmix(pool[i_src], hc)
+                pool[i_dst] = _mix(pool[i_dst], h)
+    for i_src in range(_POOL, entropy.shape[0]):
+        for i_dst in range(_POOL):
+            h, hc = _hashmix(entropy[i_src], hc)
+            pool[i_dst] = _mix(pool[i_dst], h)
+    hb = _INIT_B
+    nonzero = False
+    for i in range(out.shape[0]):
+        w = np.uint64(0)
+        for half in range(2):  # little-endian pairs of uint32 words
+            v = pool[(2 * i + half) % _POOL] ^ hb
+            hb = (hb * _MULT_B) & _M32
+            v = (v * hb) & _M32
+            v = v ^ (v >> _XSHIFT)
+            w |= v << np.uint64(32 * half)
+        out[i] = w
+        nonzero = nonzero or w != 0
+    if not nonzero:  # the all-zero state is the one fixed point of xoshiro
+        out[0] = np.uint64(0x9E3779B97F4A7C15)
 
 
 @njit_inline

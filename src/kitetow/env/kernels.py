@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kitetow._jit import njit, njit_callee
-from kitetow._rng import STATE_SIZE
+from kitetow._rng import STATE_SIZE, seed_sequence_state
 from kitetow.env.spaces import (
     AP_BOX,
     AP_MAX_DALPHA,
@@ -365,11 +365,14 @@ def kernel_stream(generator: np.random.Generator) -> NDArray[np.uint64]:
     """A fresh uint64[4] kernel stream (:mod:`kitetow._rng`) seeded from ``generator``.
 
     Draws 128 bits of entropy from ``generator`` (the env's ``np_random``) and spawns one
-    xoshiro256** state from them with :func:`kitetow._rng.seed_states`.
+    xoshiro256** state from them: the first spawned child of ``SeedSequence(entropy)``, i.e.
+    ``seed_states(SeedSequence(entropy), 1)[0]``, computed by the compiled
+    :func:`kitetow._rng.seed_sequence_state` (numpy's SeedSequence costs ~50 us per episode
+    in Python).
     """
-    entropy = generator.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
-    # = seed_states(SeedSequence(entropy), 1)[0]: its first spawned child, generated directly
-    words = np.random.SeedSequence(entropy, spawn_key=(0,)).generate_state(STATE_SIZE, np.uint64)
-    if not words.any():  # the all-zero state is the one fixed point of xoshiro
-        words[0] = np.uint64(0x9E3779B97F4A7C15)
-    return words.astype(np.uint64, copy=False)
+    entropy = np.empty(5, dtype=np.uint64)
+    entropy[:4] = generator.integers(0, 2**32, size=4, dtype=np.uint64)
+    entropy[4] = 0  # the spawn key (0,)
+    words = np.empty(STATE_SIZE, dtype=np.uint64)
+    seed_sequence_state(entropy, words)
+    return words

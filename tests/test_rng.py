@@ -1,0 +1,39 @@
+"""The compiled SeedSequence equals numpy's, word for word."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from kitetow._rng import seed_sequence_state
+from kitetow.env.kernels import kernel_stream
+
+_WORD = st.integers(0, 2**32 - 1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(entropy=st.lists(_WORD, min_size=4, max_size=4), key=st.lists(_WORD, max_size=3))
+def test_seed_sequence_state_equals_numpy(entropy: list[int], key: list[int]) -> None:
+    """Four 32-bit entropy words and a spawn key of 32-bit words (the assembled entropy is
+    their concatenation, as numpy assembles it when the entropy fills the pool)."""
+    want = np.random.SeedSequence(entropy, spawn_key=tuple(key)).generate_state(4, np.uint64)
+    if not want.any():
+        want[0] = np.uint64(0x9E3779B97F4A7C15)
+    got = np.empty(4, dtype=np.uint64)
+    seed_sequence_state(np.array(entropy + key, dtype=np.uint64), got)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_kernel_stream_is_the_first_spawned_child() -> None:
+    """``kernel_stream`` = the generate_state of SeedSequence(entropy drawn from the
+    generator, spawn_key=(0,)), and it advances the generator by those draws only."""
+    gen, ref = np.random.default_rng(4), np.random.default_rng(4)
+    for _ in range(50):
+        got = kernel_stream(gen)
+        entropy = ref.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
+        want = np.random.SeedSequence(entropy, spawn_key=(0,)).generate_state(4, np.uint64)
+        np.testing.assert_array_equal(got, want)
+        assert got.dtype == np.uint64
+        assert got.shape == (4,)
+    assert gen.integers(0, 2**62) == ref.integers(0, 2**62)
