@@ -8,6 +8,10 @@ random every decision (so controls change as in training), constant 12 m/s wind,
 (no per-decision Python). Rates are per CPU second of the process (``time.process_time``), the
 best of ``--repeats`` runs (the machine may be shared). ``steps_per_s_batch`` is the SIMD batch
 kernel (``BATCH_LANES`` environments per call, one core): environment-steps per CPU second.
+``steps_per_s_batch_all_cores`` runs that measurement in one process per core at the same time
+(each pinned to its core) and sums the rates; ``all_cores_scaling`` is that sum over the
+one-core rate (the number of cores if they were independent; on a VM whose cores share a
+physical core or the host's memory bandwidth, less).
 Reference: the original C++ code does 5.8e6 steps/s per core on this kind of machine.
 """
 
@@ -117,6 +121,28 @@ def measure(config: Config, wind: WindSource, n_decisions: int, repeats: int) ->
     return {"steps_per_s": best, "first_call_s": compile_s}
 
 
+def _batch_on_core(cpu: int, start_at: float, n_decisions: int, repeats: int) -> float:
+    """measure_batch pinned to ``cpu``, started at wall time ``start_at`` (all cores at once)."""
+    os.sched_setaffinity(0, {cpu})
+    numba.set_num_threads(1)
+    cfg, wind = Config(), ConstantWind((12.0, 0.0, 0.0))
+    measure_batch(cfg, wind, 2 * BATCH_LANES, 1)  # compile or load the cache, warm up
+    time.sleep(max(0.0, start_at - time.time()))
+    return measure_batch(cfg, wind, n_decisions, repeats)
+
+
+def measure_all_cores(n_decisions: int, repeats: int) -> float:
+    """Sum of the batch kernel's env-steps per CPU second, one process per core at once."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    cpus = sorted(os.sched_getaffinity(0))
+    start_at = time.time() + 20.0  # after every worker has loaded its kernels
+    with ProcessPoolExecutor(len(cpus), mp_context=mp.get_context("spawn")) as ex:
+        futs = [ex.submit(_batch_on_core, c, start_at, n_decisions, repeats) for c in cpus]
+        return float(sum(f.result() for f in futs))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument("--json", action="store_true", help="print one JSON line")
@@ -142,6 +168,10 @@ def main() -> None:
     results["steps_per_s_batch"] = measure_batch(base, const, args.decisions, args.repeats)
     results["ns_per_step_batch"] = 1e9 / results["steps_per_s_batch"]
     results["batch_lanes"] = BATCH_LANES
+    results["steps_per_s_batch_all_cores"] = measure_all_cores(args.decisions, args.repeats)
+    results["all_cores_scaling"] = (
+        results["steps_per_s_batch_all_cores"] / results["steps_per_s_batch"]
+    )
     results["decisions_per_s"] = results["steps_per_s"] / 250.0
     results["speedup_vs_original_cpp"] = results["steps_per_s"] / ORIGINAL_CPP_STEPS_PER_S
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
