@@ -295,9 +295,12 @@ def integrate_interval_batch(
             z[8, k] = y1[8] if live else y[8]
             z[9, k] = y1[9] if live else y[9]
             power = aux[5] * inv_r * ((y1[0] - y1[6]) * y1[8] + (y1[1] - y1[7]) * y1[9])
-            z[_R_WORK, k] = w + power if live else w
-            z[_R_NFB, k] = nfb + 1.0 if live and aux[7] else nfb
-            z[_R_DONE, k] = done + 1.0 if live else done
+            # sums written as "old + (increment or 0)", not "new if live else old": LLVM makes
+            # the latter a masked store (vmaskmovpd), slow on this CPU; the numbers are the
+            # same (the sums start at +0.0 and never become -0.0)
+            z[_R_WORK, k] = w + (power if live else 0.0)
+            z[_R_NFB, k] = nfb + (1.0 if live and aux[7] else 0.0)
+            z[_R_DONE, k] = done + (1.0 if live else 0.0)
             z[_R_AUX, k] = aux[0] if live else a0
             z[_R_AUX + 1, k] = aux[1] if live else a1
             z[_R_AUX + 2, k] = aux[2] if live else a2
