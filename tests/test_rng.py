@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -37,3 +38,9 @@ def test_kernel_stream_is_the_first_spawned_child() -> None:
         assert got.dtype == np.uint64
         assert got.shape == (4,)
     assert gen.integers(0, 2**62) == ref.integers(0, 2**62)
+
+
+def test_seed_sequence_state_needs_a_full_pool() -> None:
+    """Fewer than 4 entropy words (numpy pads them; the compiled copy does not): an error."""
+    with pytest.raises(ValueError, match="at least 4 words"):
+        seed_sequence_state(np.zeros(3, dtype=np.uint64), np.empty(4, dtype=np.uint64))

@@ -18,6 +18,8 @@ from numpy.typing import NDArray
 from kitetow._jit import njit, njit_inline
 
 STATE_SIZE = 4
+#: Replaces an all-zero state, the one fixed point of xoshiro (the golden-ratio constant).
+_NONZERO_WORD = np.uint64(0x9E3779B97F4A7C15)
 _TWO_PI = 6.283185307179586
 _INV_2_53 = 1.0 / 9007199254740992.0
 
@@ -29,7 +31,7 @@ def seed_states(seed: int | np.random.SeedSequence, n: int) -> NDArray[np.uint64
     for i, child in enumerate(ss.spawn(n)):
         words = child.generate_state(STATE_SIZE, dtype=np.uint64)
         if not words.any():  # the all-zero state is the one fixed point of xoshiro
-            words[0] = np.uint64(0x9E3779B97F4A7C15)
+            words[0] = _NONZERO_WORD
         states[i] = words
     return states
 
@@ -66,6 +68,8 @@ def seed_sequence_state(entropy: NDArray[np.uint64], out: NDArray[np.uint64]) ->
     """The ``out.size`` uint64 words of ``SeedSequence``'s ``generate_state`` for the assembled
     entropy ``entropy`` (uint32 values: the words of the entropy, then of the spawn key; at
     least the pool size of 4), with the all-zero state replaced as in :func:`seed_states`."""
+    if entropy.shape[0] < _POOL:
+        raise ValueError("seed_sequence_state: the assembled entropy needs at least 4 words")
     pool = np.empty(_POOL, dtype=np.uint64)
     hc = _INIT_A
     for i in range(_POOL):
@@ -91,8 +95,8 @@ def seed_sequence_state(entropy: NDArray[np.uint64], out: NDArray[np.uint64]) ->
             w |= v << np.uint64(32 * half)
         out[i] = w
         nonzero = nonzero or w != 0
-    if not nonzero:  # the all-zero state is the one fixed point of xoshiro
-        out[0] = np.uint64(0x9E3779B97F4A7C15)
+    if not nonzero:
+        out[0] = _NONZERO_WORD
 
 
 @njit_inline
