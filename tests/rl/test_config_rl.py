@@ -74,3 +74,13 @@ def test_the_fast_preset_fills_what_the_file_leaves_out() -> None:
     assert "preset" not in dump_config(Config())
     with pytest.raises(ConfigError, match=r"sarsa\.preset"):
         parse_config({"sarsa": {"preset": "fastest"}})
+
+
+def test_a_preset_that_changes_nothing_says_so() -> None:
+    """A full dump of the defaults with a preset added: every key the preset would fill is
+    set, to the paper's values, so the preset changes nothing; a warning names the keys."""
+    data = tomllib.loads(dump_config(Config()))
+    data["sarsa"]["preset"] = "fast"
+    with pytest.warns(UserWarning, match=r"changes nothing.*train\.n_envs = 1 \(preset: 32\)"):
+        cfg = parse_config(data)
+    assert (cfg.sarsa.algorithm, cfg.train.n_envs) == ("sarsa", 1)

@@ -8,6 +8,7 @@ The names accepted by ``reward.name`` and ``sarsa.algorithm`` are listed here
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 from typing import Any, Literal
 
@@ -100,7 +101,8 @@ class RewardConfig(StrictModel):
 
 def sarsa_preset(name: str, budget: int) -> dict[str, dict[str, Any]]:
     """The keys a preset sets, by section, for a budget of ``budget`` decisions; a key the
-    configuration sets itself wins (the preset fills only what it leaves out).
+    configuration sets itself wins (the preset fills only what it leaves out; when that leaves
+    the preset nothing to change, :func:`apply_sarsa_preset` warns).
 
     ``"paper"``: nothing (the defaults are the paper's algorithm). ``"fast"``: the learner
     that learned fastest and crashed least at a sixtieth of the paper's budget
@@ -139,9 +141,24 @@ def apply_sarsa_preset(data: dict[str, Any]) -> dict[str, Any]:
     except (TypeError, ValueError):
         return data  # the field's check names it
     out = dict(data)
+    kept: list[str] = []  # keys the preset would set that the configuration sets otherwise
+    n_keys = 0
     for section, values in sarsa_preset(name, budget).items():
         given = explicit(out.get(section))
         out[section] = {**values, **given}
+        n_keys += len(values)
+        kept += [
+            f"{section}.{k} = {given[k]!r} (preset: {v!r})"
+            for k, v in values.items()
+            if k in given and given[k] != v
+        ]
+    if n_keys and len(kept) == n_keys:  # e.g. a full dump of the defaults with a preset added
+        warnings.warn(
+            f"sarsa.preset = {name!r} changes nothing: the configuration sets every key it "
+            f"fills, to other values ({'; '.join(kept)}); remove those keys to use the preset",
+            UserWarning,
+            stacklevel=2,
+        )
     return out
 
 
