@@ -121,13 +121,13 @@ def measure(config: Config, wind: WindSource, n_decisions: int, repeats: int) ->
     return {"steps_per_s": best, "first_call_s": compile_s}
 
 
-def _batch_on_core(cpu: int, start_at: float, n_decisions: int, repeats: int) -> float:
-    """measure_batch pinned to ``cpu``, started at wall time ``start_at`` (all cores at once)."""
+def _batch_on_core(cpu: int, ready: Any, n_decisions: int, repeats: int) -> float:
+    """measure_batch pinned to ``cpu``, started when every core's worker is ready."""
     os.sched_setaffinity(0, {cpu})
     numba.set_num_threads(1)
     cfg, wind = Config(), ConstantWind((12.0, 0.0, 0.0))
     measure_batch(cfg, wind, 2 * BATCH_LANES, 1)  # compile or load the cache, warm up
-    time.sleep(max(0.0, start_at - time.time()))
+    ready.wait()  # all cores at once, however long each took to load its kernels
     return measure_batch(cfg, wind, n_decisions, repeats)
 
 
@@ -137,9 +137,10 @@ def measure_all_cores(n_decisions: int, repeats: int) -> float:
     from concurrent.futures import ProcessPoolExecutor
 
     cpus = sorted(os.sched_getaffinity(0))
-    start_at = time.time() + 20.0  # after every worker has loaded its kernels
-    with ProcessPoolExecutor(len(cpus), mp_context=mp.get_context("spawn")) as ex:
-        futs = [ex.submit(_batch_on_core, c, start_at, n_decisions, repeats) for c in cpus]
+    ctx = mp.get_context("spawn")
+    with ctx.Manager() as manager, ProcessPoolExecutor(len(cpus), mp_context=ctx) as ex:
+        ready = manager.Barrier(len(cpus))
+        futs = [ex.submit(_batch_on_core, c, ready, n_decisions, repeats) for c in cpus]
         return float(sum(f.result() for f in futs))
 
 
