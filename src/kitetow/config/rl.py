@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import warnings
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import Field, field_validator, model_validator
 
@@ -22,7 +22,8 @@ REWARD_NAMES: tuple[str, ...] = ("x_velocity", "horizontal_speed", "displacement
 #: Learners registered in :mod:`kitetow.rl.sarsa` (same order as their codes).
 ALGORITHM_NAMES: tuple[str, ...] = ("sarsa", "expected_sarsa", "sarsa_lambda", "q_learning")
 #: Named presets of the learner (``sarsa.preset``); :func:`sarsa_preset` says what each sets.
-SARSA_PRESETS: tuple[str, ...] = ("paper", "fast")
+SarsaPreset = Literal["paper", "fast"]
+SARSA_PRESETS: tuple[str, ...] = get_args(SarsaPreset)
 #: The paper's budget and learning-rate visit scale, the reference of the scaled schedules.
 PAPER_BUDGET, PAPER_LR_N0 = 600_000_000, 1e4
 
@@ -170,7 +171,7 @@ class SarsaConfig(StrictModel):
     decision counter, eps_c = eps_c_fraction N and t_b = eps_burn_fraction N for a budget N.
     """
 
-    preset: Literal["paper", "fast"] | None = Field(
+    preset: SarsaPreset | None = Field(
         None,
         description=(
             "named learner preset: keys it sets where the file does not ('fast': "
