@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from kitetow._plotting import moving_average
-from kitetow.analysis.sweep import sweep_table
+from kitetow.analysis.sweep import first_episode_at, sweep_table
 from kitetow.runs import load_metrics, load_run_config
+from kitetow.sweep import TRIALS_DIR
 
 WINDS = {"constant": "constant 12 m/s", "linear": "linear shear", "gridded": "Couette flow"}
 PAPER_BUDGET_PLATEAU = {"linear": 3500.0, "gridded": 4360.0}
@@ -30,11 +30,8 @@ _SUFFIX = re.compile(r"(_wind=(?P<wind>[a-z]+))?_seed=\d+$")
 
 def episodes_to(run: Path, target: float) -> int | None:
     """First episode (from 1) at which the training moving average reaches ``target`` [m]."""
-    m = load_metrics(run)
     w = load_run_config(run).train.moving_average_episodes
-    ma = moving_average(m["distance"].astype(float), w)[w - 1 :]
-    hit = np.nonzero(ma >= target)[0]
-    return int(hit[0]) + w if hit.size else None
+    return first_episode_at(load_metrics(run)["distance"], w, target)
 
 
 def collect(
@@ -47,10 +44,10 @@ def collect(
         if r["status"] != "complete" or r.get("eval_crashes") is None or not mt:
             continue
         listed = r.get("listed") or r["trial"][: mt.start()]
-        wind = mt["wind"] or load_run_config(sweep / "trials" / r["trial"]).wind.kind
+        wind = mt["wind"] or load_run_config(sweep / TRIALS_DIR / r["trial"]).wind.kind
         if wind in PAPER_BUDGET_PLATEAU:
             r["episodes_to_paper"] = episodes_to(
-                sweep / "trials" / r["trial"], 0.95 * PAPER_BUDGET_PLATEAU[wind]
+                sweep / TRIALS_DIR / r["trial"], 0.95 * PAPER_BUDGET_PLATEAU[wind]
             )
         out.setdefault((listed, wind), []).append(r)
     return out

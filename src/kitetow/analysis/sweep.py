@@ -101,16 +101,27 @@ def learning_speed(
     none: dict[str, float | int | None] = dict.fromkeys(SPEED_COLUMNS)
     if d.size == 0 or not np.isfinite(d).all():
         return none
-    w = max(1, min(int(window), d.size))
     plateau = float(d[-max(d.size // 10, 1) :].mean())
-    ma = moving_average(d, w)[w - 1 :]
-    hit = np.nonzero(ma >= fraction * plateau)[0]
     out: dict[str, float | int | None] = {**none, "plateau_m": plateau}
-    if hit.size:
-        i = int(hit[0]) + w - 1
-        out["episodes_to_95"] = i + 1
-        out["decisions_to_95"] = int(dec[i])
+    episode = first_episode_at(d, window, fraction * plateau)
+    if episode is not None:
+        out["episodes_to_95"] = episode
+        out["decisions_to_95"] = int(dec[episode - 1])
     return out
+
+
+def first_episode_at(
+    distance: Sequence[float] | np.ndarray, window: int, target: float
+) -> int | None:
+    """The episode (counted from 1) at which the ``window``-episode moving average of the
+    training distance first reaches ``target`` [m] (the first ``window - 1`` episodes are
+    skipped: their average is of fewer episodes), or None if it never does."""
+    d = np.asarray(distance, dtype=np.float64)
+    if d.size == 0:
+        return None
+    w = max(1, min(int(window), d.size))
+    hit = np.nonzero(moving_average(d, w)[w - 1 :] >= target)[0]
+    return int(hit[0]) + w if hit.size else None
 
 
 def _speed(run_dir: Path, status: str | None) -> dict[str, float | int | None]:
