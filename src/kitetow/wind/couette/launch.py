@@ -87,11 +87,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--no-resume", action="store_true")
     ap.add_argument("--benchmark", type=float, default=None, metavar="SIM_SECONDS")
+    ap.add_argument(
+        "--stepper",
+        choices=("batched", "dedalus"),
+        default="batched",
+        help="with --benchmark: kitetow's batched SBDF2 or Dedalus's own loop",
+    )
     a = ap.parse_args(argv)
     if a.benchmark is not None:
-        cost = benchmark_generation(a.preset, a.benchmark)
+        cost = benchmark_generation(a.preset, a.benchmark, batched=a.stepper == "batched")
         if mpi_comm().rank == 0:
-            print(f"{a.preset}: {cost:.3f} wall s per simulated s on {mpi_comm().size} rank(s)")
+            print(
+                f"{a.preset} ({a.stepper} stepper): {cost:.3f} wall s per simulated s "
+                f"on {mpi_comm().size} rank(s)"
+            )
         return 0
     if a.params is not None:
         params = CouetteParams.model_validate(json.loads(a.params.read_text()))

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from kitetow.wind.couette.params import PRESETS, CouetteParams
+from kitetow.wind.couette.stepper import batched_sbdf2
 
 INSTALL_HINT = (
     "the Couette generator needs Dedalus 3: `pip install kitetow[cfd]` (system packages first: "
@@ -64,7 +65,9 @@ def mpi_comm() -> Any:
 class Simulation:
     """Dedalus problem, solver and diagnostics for one parameter set (all ranks)."""
 
-    def __init__(self, p: CouetteParams, d3: ModuleType, monitor_cadence: int = 5) -> None:
+    def __init__(
+        self, p: CouetteParams, d3: ModuleType, monitor_cadence: int = 5, batched: bool = True
+    ) -> None:
         self.p = p
         self.d3 = d3
         self.monitor_cadence = monitor_cadence
@@ -118,7 +121,9 @@ class Simulation:
         problem.add_equation("u(z=-1) = -ex")
         problem.add_equation("u(z=1) = ex")
         problem.add_equation("integ(p) = 0")
-        self.solver = problem.build_solver(d3.SBDF2)
+        # SBDF2; ``batched``: its per-subproblem linear algebra as single sparse operations
+        # (kitetow.wind.couette.stepper), equal to Dedalus's loop to rounding and faster
+        self.solver = problem.build_solver(batched_sbdf2(d3) if batched else d3.SBDF2)
         self.u, self.pr = u, pr
         dt0 = p.dt_max / p.time_unit
         self.cfl = d3.CFL(
@@ -226,7 +231,9 @@ class Simulation:
         return self.u_out.gather_data(layout="g")
 
 
-def benchmark_generation(preset: str = "default", sim_seconds: float = 20.0) -> float:
+def benchmark_generation(
+    preset: str = "default", sim_seconds: float = 20.0, batched: bool = True
+) -> float:
     """Wall seconds per simulated physical second of stepping the solver of ``preset``.
 
     Builds the solver (not timed), steps ``sim_seconds`` of flow from the initial disturbance at
@@ -240,6 +247,9 @@ def benchmark_generation(preset: str = "default", sim_seconds: float = 20.0) -> 
         A key of :data:`PRESETS`.
     sim_seconds
         Simulated time to step [s].
+    batched
+        Step with :func:`~kitetow.wind.couette.stepper.batched_sbdf2` (the generator's
+        stepper) or, ``False``, with Dedalus's own SBDF2 loop.
 
     Returns
     -------
@@ -250,7 +260,7 @@ def benchmark_generation(preset: str = "default", sim_seconds: float = 20.0) -> 
         raise KeyError(f"unknown Couette preset {preset!r}; valid: {', '.join(PRESETS)}")
     p = PRESETS[preset]
     d3 = import_dedalus()
-    sim = Simulation(p, d3)
+    sim = Simulation(p, d3, batched=batched)
     sim.initialise(np.random.default_rng(p.seed))
     dt = p.dt_max / p.time_unit
     n = max(3, math.ceil(sim_seconds / p.dt_max))
