@@ -48,7 +48,7 @@ How to run
 ----------
 ::
 
-    kitetow wind couette --preset quick --np 2            # about 4 min, Re = 1000, 32^3
+    kitetow wind couette --preset quick --np 2            # about 2 min, Re = 1000, 32^3
     kitetow wind couette --preset default --np 2          # Re = 2000, 48^3, 600 s of flow
     mpirun --allow-run-as-root -np 2 python -m kitetow.wind.couette --preset default
 
@@ -56,10 +56,10 @@ or from Python ``generate_couette(PRESETS["quick"])``. The result is cached unde
 ``cached_path("couette", params)`` (a second request is a file lookup); a killed generation
 resumes from its last checkpoint (``<out>.work-<hash>/``, written atomically every minute).
 
-Cost on this 2-core machine (docs/wind-couette.md): ``quick`` 3.6 CPU-minutes per rank on
-2 ranks (about 4 min wall when idle; 14 min measured under a load average of 6); ``default``
-0.12 s a step on 2 ranks, 1.45-2.1 wall seconds per simulated second, about 30 min in all
-(estimated from the step cost). The 8x8x16 test case takes 2-3 s.
+Cost on this 2-core machine, idle, 2 ranks (docs/wind-couette.md): ``quick`` 2 min of wall
+time; ``default`` 18.5 min (1.4 wall seconds per simulated second, the stepping with the
+batched SBDF2 step of :mod:`kitetow.wind.couette.stepper` 0.9). The 8x8x16 test case takes
+2-3 s.
 
 Output
 ------
