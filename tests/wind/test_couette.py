@@ -276,6 +276,30 @@ def test_cli_runs_tiny(dedalus: Any, tmp_path: Path) -> None:
     assert "nx" in bad.output
 
 
+@pytest.mark.cfd
+def test_cli_benchmark_names_the_stepper(dedalus: Any) -> None:
+    from typer.testing import CliRunner
+
+    from kitetow.cli import app
+
+    for stepper in ("batched", "dedalus"):
+        res = CliRunner().invoke(
+            app,
+            ["wind", "couette", "--preset", "quick", "--benchmark", "0.5", "--stepper", stepper],
+        )
+        assert res.exit_code == 0, res.output
+        assert f"quick ({stepper} stepper): " in res.output
+        assert float(res.output.split(": ")[1].split()[0]) > 0.0
+    bad = CliRunner().invoke(app, ["wind", "couette", "--benchmark", "1", "--stepper", "scipy"])
+    assert bad.exit_code == 2
+    assert "--stepper 'scipy'" in bad.output
+    gen = CliRunner().invoke(app, ["wind", "couette", "--stepper", "dedalus", "--show-params"])
+    assert gen.exit_code == 0  # --show-params stops before the check
+    run = CliRunner().invoke(app, ["wind", "couette", "--stepper", "dedalus", "--duration", "1"])
+    assert run.exit_code == 2
+    assert "--stepper only applies to --benchmark" in run.output
+
+
 def test_default_preset_holds_at_most_1_gb_in_the_sampler() -> None:
     """The default record (3000 frames) restricted to the tether length (50 m) fits in 1 GB,
     computed with the loader's own level selection and layout (no Dedalus needed)."""

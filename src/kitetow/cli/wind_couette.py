@@ -62,6 +62,14 @@ def register(app: typer.Typer, wind_app: typer.Typer) -> None:
                 "--benchmark", help="only time SECONDS of stepping; print wall s per sim s"
             ),
         ] = None,
+        stepper: Annotated[
+            str,
+            typer.Option(
+                "--stepper",
+                help="with --benchmark: batched (the generator's SBDF2 step) | dedalus "
+                "(Dedalus's own per-subproblem loop)",
+            ),
+        ] = "batched",
     ) -> None:
         """Turbulent plane Couette flow (Dedalus 3): spin up, then record frames every 0.2 s."""
         from kitetow.cli._errors import check_number, fail
@@ -89,9 +97,20 @@ def register(app: typer.Typer, wind_app: typer.Typer) -> None:
             if overrides:
                 fail("--benchmark times a preset; drop the other options")
             check_number("--benchmark", benchmark, gt=0, unit="s")
-            cost = cw.benchmark_generation(preset, benchmark)
-            typer.echo(f"{preset}: {cost:.3f} wall s per simulated s")
+            if stepper not in ("batched", "dedalus"):
+                fail(f"--stepper {stepper!r}: expected batched or dedalus")
+            batched = stepper == "batched"
+            if nprocs > 1:
+                cost = cw.launch_benchmark(preset, benchmark, nprocs, batched=batched)
+            else:
+                cost = cw.benchmark_generation(preset, benchmark, batched=batched)
+            typer.echo(
+                f"{preset} ({stepper} stepper): {cost:.3f} wall s per simulated s "
+                f"on {nprocs} rank(s)"
+            )
             return
+        if stepper != "batched":
+            fail("--stepper only applies to --benchmark (a generation uses the batched step)")
         if nprocs > 1:
             path = cw.launch_mpi(params, nprocs, out, progress=progress, resume=resume)
         else:

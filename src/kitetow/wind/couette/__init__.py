@@ -74,11 +74,13 @@ Modules (this package re-exports their public names)
 :mod:`~kitetow.wind.couette.run` (the spin-up/record state machine, checkpoints, resume),
 :mod:`~kitetow.wind.couette.output` (the file, through the gridded writer; statistics),
 :mod:`~kitetow.wind.couette.progress` (progress bars),
-:mod:`~kitetow.wind.couette.launch` (``mpirun`` and the module entry point).
+:mod:`~kitetow.wind.couette.stepper` (the SBDF2 step with its linear algebra batched),
+:mod:`~kitetow.wind.couette.launch` (``mpirun``, the module entry point, the benchmark on N
+ranks).
 """
 
 from kitetow.wind.couette.errors import CouetteBlowupError, CouetteError, CouetteSpinupError
-from kitetow.wind.couette.launch import launch_mpi
+from kitetow.wind.couette.launch import launch_benchmark, launch_mpi
 from kitetow.wind.couette.output import couette_statistics
 from kitetow.wind.couette.params import (
     KIND,
@@ -102,6 +104,7 @@ __all__ = [
     "couette_params",
     "couette_statistics",
     "generate_couette",
+    "launch_benchmark",
     "launch_mpi",
     "parse_assignments",
 ]

@@ -44,25 +44,10 @@ def launch_mpi(
     target = Path(out) if out is not None else cached_path(KIND, pdict)
     if existing_ok(target, param_digest(pdict)):
         return target
-    mpirun = shutil.which("mpirun") or shutil.which("mpiexec")
-    if mpirun is None:
-        raise CouetteError(f"nprocs = {nprocs}: mpirun not found; {INSTALL_HINT}")
     with tempfile.TemporaryDirectory() as td:
         pfile = Path(td) / "params.json"
         pfile.write_text(json.dumps(pdict))
-        cmd = [mpirun]
-        if hasattr(os, "geteuid") and os.geteuid() == 0:
-            cmd.append("--allow-run-as-root")
-        cmd += [
-            "-np",
-            str(nprocs),
-            sys.executable,
-            "-m",
-            "kitetow.wind.couette",
-            "--params",
-            str(pfile),
-        ]
-        cmd += ["--out", str(target)]
+        cmd = _mpirun_cmd(nprocs, ["--params", str(pfile), "--out", str(target)])
         if not progress:
             cmd.append("--no-progress")
         if not resume:
@@ -74,6 +59,41 @@ def launch_mpi(
             f"mpirun -np {nprocs} generation failed (exit {res.returncode}); {describe(params)}"
         )
     return target
+
+
+def _mpirun_cmd(nprocs: int, args: list[str]) -> list[str]:
+    """``mpirun -np N python -m kitetow.wind.couette ARGS`` (``--allow-run-as-root`` as root)."""
+    mpirun = shutil.which("mpirun") or shutil.which("mpiexec")
+    if mpirun is None:
+        raise CouetteError(f"nprocs = {nprocs}: mpirun not found; {INSTALL_HINT}")
+    cmd = [mpirun]
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        cmd.append("--allow-run-as-root")
+    return [*cmd, "-np", str(nprocs), sys.executable, "-m", "kitetow.wind.couette", *args]
+
+
+def launch_benchmark(preset: str, sim_seconds: float, nprocs: int, batched: bool = True) -> float:
+    """:func:`~kitetow.wind.couette.solver.benchmark_generation` on ``nprocs`` MPI ranks.
+
+    Returns wall seconds per simulated second [s/s]; :class:`CouetteError` with the ranks'
+    output if the run fails."""
+    import re
+    import subprocess
+
+    args = ["--preset", preset, "--benchmark", repr(float(sim_seconds))]
+    args += ["--stepper", "batched" if batched else "dedalus"]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    res = subprocess.run(
+        _mpirun_cmd(nprocs, args), env=env, check=False, capture_output=True, text=True
+    )
+    m = re.search(r": ([0-9.eE+-]+) wall s per simulated s", res.stdout)
+    if res.returncode != 0 or m is None:
+        tail = (res.stdout + res.stderr).strip().splitlines()[-5:]
+        raise CouetteError(
+            f"mpirun -np {nprocs} benchmark of preset {preset!r} failed (exit "
+            f"{res.returncode}): " + " | ".join(tail)
+        )
+    return float(m.group(1))
 
 
 def main(argv: list[str] | None = None) -> int:
