@@ -19,6 +19,7 @@ from gymnasium.utils.env_checker import check_env, data_equivalence
 from gymnasium.vector import AutoresetMode
 
 import kitetow  # noqa: F401  (registers the id)
+from kitetow.config import Config
 from kitetow.env import BOX_FEATURES, KiteTowEnv
 from kitetow.vector_env import BATCH_MIN_ENVS, KiteTowVectorEnv
 
@@ -267,3 +268,54 @@ def test_sb3_vec_env_conventions_and_a_tiny_ppo() -> None:
     model.learn(256)
     disc = KiteTowVecEnv(2, seed=0)
     PPO("MlpPolicy", disc, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu").learn(64)
+
+
+def test_sb3_scaled_box_actions_map_onto_the_bounds() -> None:
+    pytest.importorskip("stable_baselines3")
+    from kitetow.deeprl.envs import make_sb3_vec_env
+    from kitetow.vector_env.sb3 import KiteTowVecEnv
+
+    kw: dict[str, Any] = {"observation": "box", "features": ALL_FEATURES, "action": "box"}
+    scaled = KiteTowVecEnv(4, seed=5, scale_action=True, **kw)
+    plain = KiteTowVecEnv(4, seed=5, **kw)
+    box = plain.action_space
+    assert (scaled.action_space.low == -1.0).all()
+    assert (scaled.action_space.high == 1.0).all()
+    assert scaled.get_attr("action_space") == [scaled.action_space] * 4
+    np.testing.assert_array_equal(scaled.reset(), plain.reset())
+    lo, hi = box.low.astype(np.float64), box.high.astype(np.float64)
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        a = rng.uniform(-1.0, 1.0, size=(4, 2))
+        a[0] = (-1.0, 1.0)  # the corners map onto the bounds
+        obs_s, rew_s, done_s, _ = scaled.step(a)
+        obs_p, rew_p, done_p, _ = plain.step(0.5 * (hi + lo) + 0.5 * (hi - lo) * a)
+        np.testing.assert_array_equal(obs_s, obs_p)
+        np.testing.assert_array_equal(rew_s, rew_p)
+        np.testing.assert_array_equal(done_s, done_p)
+    with pytest.raises(ValueError, match="scale_action: the action space is Discrete"):
+        KiteTowVecEnv(2, scale_action=True)
+    with pytest.raises(ValueError, match="scale_action: action = 'discrete'"):
+        make_sb3_vec_env(Config(), 2, 0, "discrete", "box", scale_action=True)
+
+
+def test_deep_evaluation_maps_scaled_actions_back() -> None:
+    from types import SimpleNamespace
+
+    from kitetow.deeprl.evaluate import DeepPolicy, _to_env_bounds
+
+    env_space = KiteTowEnv(action="box").action_space
+    lo, hi = env_space.low.astype(np.float64), env_space.high.astype(np.float64)
+    a = np.array([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.5]])
+
+    def policy(space: Any) -> DeepPolicy:
+        return DeepPolicy("p", SimpleNamespace(action_space=space), "ppo", "box", action="box")
+
+    scaled = policy(gym.spaces.Box(-1.0, 1.0, (2,), np.float32))
+    got = _to_env_bounds(scaled, a, env_space)
+    np.testing.assert_allclose(got[0], lo)
+    np.testing.assert_allclose(got[1], hi)
+    np.testing.assert_allclose(got[2], [0.5 * (lo[0] + hi[0]), lo[1] + 0.75 * (hi[1] - lo[1])])
+    np.testing.assert_array_equal(_to_env_bounds(policy(env_space), a, env_space), a)
+    with pytest.raises(ValueError, match="neither the environment's"):
+        _to_env_bounds(policy(gym.spaces.Box(0.0, 2.0, (2,), np.float32)), a, env_space)

@@ -28,6 +28,8 @@ from kitetow.config.deeprl import BOX_FEATURE_NAMES
         ({"gamma": 1.5}, ["deeprl.gamma"]),
         ({"learning_rate": float("nan")}, ["deeprl.learning_rate"]),
         ({"n_env": 2}, ["deeprl.n_env", "unknown key"]),
+        ({"algo": "dqn", "scale_action": True}, ["deeprl.scale_action", "'discrete'"]),
+        ({"algo": "ppo", "scale_action": True}, ["deeprl.scale_action", "Box"]),
     ],
 )
 def test_bad_sections_are_named(section: dict[str, object], fragments: list[str]) -> None:

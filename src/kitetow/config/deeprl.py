@@ -87,6 +87,14 @@ class DeepRLConfig(StrictModel):
             "input layer (saved with the model); box observation only [-]"
         ),
     )
+    scale_action: bool = Field(
+        False,
+        description=(
+            "show Box actions to the algorithm as [-1, 1], mapped onto the (alpha, psi) bounds "
+            "(stable-baselines3's recommendation; the evaluation maps the model's actions from "
+            "its own action space); box action only [-]"
+        ),
+    )
     total_decisions: int = Field(
         1_000_000,
         gt=0,
@@ -160,6 +168,12 @@ class DeepRLConfig(StrictModel):
                 {"key": "deeprl.action", "value": repr(self.action), "algo": repr(self.algo),
                  "need": " or ".join(repr(a) for a in ALGO_ACTIONS[self.algo])},
             )  # fmt: skip
+        if self.scale_action and self.action_kind != "box":
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: only Box actions are scaled (deeprl.action = {action})",
+                {"key": "deeprl.scale_action", "value": "true", "action": repr(self.action_kind)},
+            )
         if self.task == "pump":
             self._check_pump()
         if self.features is not None and self.observation != "box":

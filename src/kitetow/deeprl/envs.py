@@ -22,6 +22,7 @@ def make_sb3_vec_env(
     *,
     features: Sequence[str] | None = None,
     task: str = "tow",
+    scale_action: bool = False,
 ) -> Any:
     """A stable-baselines3 ``VecEnv`` of ``n_envs`` environments of ``config``.
 
@@ -39,6 +40,8 @@ def make_sb3_vec_env(
     paper's ``Discrete(9)``) or ``"box"`` (continuous (alpha, psi) targets [rad], rate-limited
     to one grid step per decision), ``observation`` ``"discrete"`` or ``"box"`` with the Box
     ``features`` (default alpha, psi, beta), as :class:`kitetow.env.KiteTowEnv` takes them.
+    ``scale_action`` (Box actions only): the algorithm sees ``Box(-1, 1)``, mapped onto the
+    (alpha, psi) bounds before each step.
 
     Environment ``i`` is seeded with ``seed + i`` at the next reset (SB3's ``VecEnv.seed``
     convention, which a model's ``set_random_seed`` also uses); every environment then equals
@@ -68,7 +71,9 @@ def make_sb3_vec_env(
     sb3()
     from kitetow.vector_env.sb3 import KiteTowVecEnv
 
+    if scale_action and action != "box":
+        raise ValueError(f"scale_action: action = {action!r} is not 'box' (nothing to scale)")
     kwargs: dict[str, Any] = {"observation": observation, "action": action}
     if observation == "box" and features is not None:
         kwargs["features"] = tuple(features)
-    return KiteTowVecEnv(int(n_envs), config, seed=int(seed), **kwargs)
+    return KiteTowVecEnv(int(n_envs), config, seed=int(seed), scale_action=scale_action, **kwargs)

@@ -338,7 +338,9 @@ def fly_episodes(
         run = np.flatnonzero(running)
         for b in np.unique(run // chunk).tolist():
             lo = b * chunk
-            chosen[lo : lo + chunk] = _predict(policy, obs[lo : lo + chunk], box_act)
+            chosen[lo : lo + chunk] = _predict(
+                policy, obs[lo : lo + chunk], box_act, setup.action_space
+            )
         ia = s[run, S_IALPHA].astype(np.int64)
         ip = s[run, S_IPSI].astype(np.int64)
         ib = res[run, V_OBS].astype(np.int64) % n_beta  # the bin of the observed beta
@@ -399,9 +401,11 @@ def fly_episodes(
     return EpisodeRecords(ef, ei, dec_i, dec_f, traj)
 
 
-def _predict(policy: DeepPolicy, obs: Any, box: bool) -> Any:
+def _predict(policy: DeepPolicy, obs: Any, box: bool, env_space: Any) -> Any:
     """The model's actions for a block of observations, checked: ``(n, 2)`` finite (alpha,
-    psi) targets [rad] for Box actions, ``(n,)`` integers in [0, 9) for Discrete ones."""
+    psi) targets [rad] for Box actions (mapped from the model's action space onto
+    ``env_space``'s bounds, :func:`_to_env_bounds`), ``(n,)`` integers in [0, 9) for Discrete
+    ones."""
     actions, _ = policy.model.predict(obs, deterministic=True)
     a = np.asarray(actions)
     n = obs.shape[0]
@@ -412,10 +416,31 @@ def _predict(policy: DeepPolicy, obs: Any, box: bool) -> Any:
                 f"policy {policy.name!r}: predict gave actions of shape {a.shape} (finite: "
                 f"{bool(np.all(np.isfinite(a)))}); expected {n} finite (alpha, psi) rows [rad]"
             )
-        return a.astype(np.float64)
+        return _to_env_bounds(policy, a.astype(np.float64), env_space)
     a = a.reshape(-1)
     if a.shape != (n,) or not np.issubdtype(a.dtype, np.integer) or a.min() < 0 or a.max() > 8:
         raise ValueError(
             f"policy {policy.name!r}: predict gave {a!r}; expected {n} integers in [0, 9)"
         )
     return a.astype(np.int64)
+
+
+def _to_env_bounds(policy: DeepPolicy, a: NDArray[np.float64], env_space: Any) -> Any:
+    """Box actions in the model's action space mapped onto the environment's (alpha, psi)
+    bounds ``env_space``: the identity unless the model was trained with
+    ``deeprl.scale_action`` (its action space then is [-1, 1], the environment's is not)."""
+    space = getattr(policy.model, "action_space", None)
+    if space is None or not hasattr(space, "low"):
+        return a
+    lo = np.asarray(space.low, dtype=np.float64)
+    hi = np.asarray(space.high, dtype=np.float64)
+    env_lo = np.asarray(env_space.low, dtype=np.float64)
+    env_hi = np.asarray(env_space.high, dtype=np.float64)
+    if lo.shape != env_lo.shape or (np.array_equal(lo, env_lo) and np.array_equal(hi, env_hi)):
+        return a
+    if not (np.all(lo == -1.0) and np.all(hi == 1.0)):
+        raise ValueError(
+            f"policy {policy.name!r}: its action space [{lo}, {hi}] is neither the environment's "
+            f"[{env_lo}, {env_hi}] nor the scaled [-1, 1]"
+        )
+    return 0.5 * (env_hi + env_lo) + 0.5 * (env_hi - env_lo) * a

@@ -133,8 +133,9 @@ def _make_venv(config: Config, n_envs: int, seed: int) -> Any:
     """The training ``VecEnv`` of the run's ``[deeprl]`` section (task, actions, features)."""
     dc = deeprl_section(config)
     return make_sb3_vec_env(
-        config, n_envs, seed, dc.action_kind, dc.observation, features=dc.features, task=dc.task
-    )
+        config, n_envs, seed, dc.action_kind, dc.observation, features=dc.features, task=dc.task,
+        scale_action=dc.scale_action,
+    )  # fmt: skip
 
 
 def check_deep_inputs(config: Config) -> None:

@@ -41,13 +41,19 @@ class CompiledVecEnv(VecEnv):
     """stable-baselines3 ``VecEnv`` over one compiled vector environment ``vector_env`` (made
     in same-step autoreset mode); ``seed``: as for :class:`KiteTowVecEnv`.
 
+    ``scale_action``: a Box action space is shown to the algorithm as ``Box(-1, 1)`` (the
+    range stable-baselines3 recommends) and each action mapped affinely onto the environment's
+    bounds before the step (-1 -> low, 1 -> high; beyond them the environment clips).
+
     ``infos[i]`` always holds ``TimeLimit.truncated``; at the end of an episode also
     ``terminal_observation`` and the last step's values of the vector env's
     ``final_info_keys``. :attr:`last_info` is the vector env's info of the last ``reset`` or
     step (Gymnasium's dict of float64 arrays with ``_key`` masks).
     """
 
-    def __init__(self, vector_env: CompiledVectorEnv, *, seed: int | None = None) -> None:
+    def __init__(
+        self, vector_env: CompiledVectorEnv, *, seed: int | None = None, scale_action: bool = False
+    ) -> None:
         if vector_env.autoreset_mode != gym.vector.AutoresetMode.SAME_STEP:
             raise ValueError(
                 f"{type(self).__name__}: the vector environment must use SB3's same-step reset "
@@ -55,7 +61,18 @@ class CompiledVecEnv(VecEnv):
             )
         self.vector_env = vector_env
         venv = self.vector_env
-        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        space = venv.single_action_space
+        self._scale: tuple[np.ndarray, np.ndarray] | None = None
+        if scale_action:
+            if not isinstance(space, gym.spaces.Box):
+                raise ValueError(
+                    f"scale_action: the action space is {space}, not a Box (nothing to scale)"
+                )
+            low, high = space.low.astype(np.float64), space.high.astype(np.float64)
+            self._scale = (0.5 * (high + low), 0.5 * (high - low))
+            space = gym.spaces.Box(-1.0, 1.0, space.shape, np.float32)
+        self._action_space = space
+        super().__init__(venv.num_envs, venv.single_observation_space, space)
         if seed is not None:
             self.seed(seed)
         self._actions: np.ndarray | None = None
@@ -89,6 +106,9 @@ class CompiledVecEnv(VecEnv):
         actions = np.asarray(self._actions)
         if self.vector_env.action_mode == "discrete":
             actions = actions.reshape(self.num_envs).astype(np.int64, copy=False)
+        elif self._scale is not None:
+            centre, half = self._scale
+            actions = centre + half * actions.astype(np.float64)
         obs, reward, terminated, truncated, info = self.vector_env.step(actions)
         self._actions = None
         self.last_info = info
@@ -127,7 +147,7 @@ class CompiledVecEnv(VecEnv):
         if attr_name == "observation_space":
             value: Any = self.vector_env.single_observation_space
         elif attr_name == "action_space":
-            value = self.vector_env.single_action_space
+            value = self._action_space
         else:
             value = getattr(self.vector_env, attr_name)
         return [value for _ in idx]
@@ -185,6 +205,8 @@ class KiteTowVecEnv(CompiledVecEnv):
         config: the configuration (default ``Config()``).
         seed: seed of the first reset (environment i gets ``seed + i``); None: fresh entropy.
             ``seed()`` before a ``reset()`` sets it again, as for any SB3 ``VecEnv``.
+        scale_action: with ``action="box"``, show the actions as ``Box(-1, 1)`` and map them
+            onto the (alpha, psi) bounds (:class:`CompiledVecEnv`).
         **kwargs: the options of :class:`~kitetow.vector_env.KiteTowVectorEnv`
             (``observation``, ``features``, ``action``, ``rate_limit``, ``wind``, ``duration``,
             ``speed_bound``, ``batch``).
@@ -204,13 +226,14 @@ class KiteTowVecEnv(CompiledVecEnv):
         config: Config | None = None,
         *,
         seed: int | None = None,
+        scale_action: bool = False,
         **kwargs: Any,
     ) -> None:
         _no_autoreset_kwarg(type(self).__name__, kwargs)
         vector_env = KiteTowVectorEnv(
             num_envs, config, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **kwargs
         )
-        super().__init__(vector_env, seed=seed)
+        super().__init__(vector_env, seed=seed, scale_action=scale_action)
 
 
 class KitePumpVecEnv(CompiledVecEnv):
