@@ -71,7 +71,6 @@ class CompiledVecEnv(VecEnv):
             low, high = space.low.astype(np.float64), space.high.astype(np.float64)
             self._scale = (0.5 * (high + low), 0.5 * (high - low))
             space = gym.spaces.Box(-1.0, 1.0, space.shape, np.float32)
-        self._action_space = space
         super().__init__(venv.num_envs, venv.single_observation_space, space)
         if seed is not None:
             self.seed(seed)
@@ -147,7 +146,7 @@ class CompiledVecEnv(VecEnv):
         if attr_name == "observation_space":
             value: Any = self.vector_env.single_observation_space
         elif attr_name == "action_space":
-            value = self._action_space
+            value = self.action_space
         else:
             value = getattr(self.vector_env, attr_name)
         return [value for _ in idx]

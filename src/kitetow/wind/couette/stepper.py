@@ -50,7 +50,7 @@ def _probe_rows(system: Any, sps: list[Any]) -> list[np.ndarray]:
     return rows
 
 
-def _probe_selection(sp: Any, buffer: np.ndarray, views: Any, fields: Any) -> np.ndarray:
+def _probe_selection(buffer: np.ndarray, views: Any, fields: Any) -> np.ndarray:
     """For each entry of ``buffer`` (C order), the flat index into ``_concat(fields)`` that
     Dedalus copies into it, or -1 for entries no field fills."""
     saved = buffer.copy()
@@ -87,8 +87,8 @@ class _Operators:
         g_in, m_op, l_op, g_f, scat, cover = [], [], [], [], [], []
         for sp, r in zip(sps, rows, strict=True):
             nss = len(sp.subsystems)
-            sel_in = _probe_selection(sp, sp._input_buffer, sp._input_views, state)
-            sel_f = _probe_selection(sp, sp._output_buffer, sp._output_views, f_fields)
+            sel_in = _probe_selection(sp._input_buffer, sp._input_views, state)
+            sel_f = _probe_selection(sp._output_buffer, sp._output_views, f_fields)
             g_in.append(self._placed(_kron_rows(sp.pre_right_pinv, nss), r, sel_in, n_sys, n_state))
             g_f.append(self._placed(_kron_rows(sp.pre_left, nss), r, sel_f, n_sys, n_f))
             m_op.append(self._block(_kron_rows(sp.M_min, nss), r, n_sys))
@@ -103,17 +103,16 @@ class _Operators:
                     (pr.data[keep], (sel_in[pr.row[keep]], r[pr.col[keep]])), shape=(n_state, n_sys)
                 )
             )
-        self.gather = sum_csr(g_in, (n_sys, n_state))
-        self.gather_f = sum_csr(g_f, (n_sys, n_f))
-        self.m = sum_csr(m_op, (n_sys, n_sys))
-        self.l = sum_csr(l_op, (n_sys, n_sys))
-        scatter = sum_csr(scat, (n_state, n_sys))
+        self.gather = _sum_csr(g_in, (n_sys, n_state))
+        self.gather_f = _sum_csr(g_f, (n_sys, n_f))
+        self.m = _sum_csr(m_op, (n_sys, n_sys))
+        self.l = _sum_csr(l_op, (n_sys, n_sys))
+        scatter = _sum_csr(scat, (n_state, n_sys))
         covered = np.concatenate(cover) if cover else np.zeros(0, np.int64)
         if np.unique(covered).size != covered.size:
             raise RuntimeError("a field coefficient belongs to two subproblems")
         self.covered = np.sort(covered)
         self.scatter = scatter[self.covered]
-        self.n_state = n_state
         self.lu: Any = None
 
     @staticmethod
@@ -140,7 +139,7 @@ class _Operators:
         return np.asarray(self.lu.solve(rhs, trans="T"))
 
 
-def sum_csr(parts: list[sparse.coo_matrix], shape: tuple[int, int]) -> sparse.csr_matrix:
+def _sum_csr(parts: list[sparse.coo_matrix], shape: tuple[int, int]) -> sparse.csr_matrix:
     """The sum of COO blocks (disjoint or not) as one canonical CSR matrix."""
     if not parts:
         return sparse.csr_matrix(shape)
