@@ -97,19 +97,16 @@ def register(app: typer.Typer, wind_app: typer.Typer) -> None:
             if overrides:
                 fail("--benchmark times a preset; drop the other options")
             check_number("--benchmark", benchmark, gt=0, unit="s")
-            if stepper not in ("batched", "dedalus"):
-                fail(f"--stepper {stepper!r}: expected batched or dedalus")
-            batched = stepper == "batched"
+            if stepper not in cw.STEPPERS:
+                fail(f"--stepper {stepper!r}: expected {' or '.join(cw.STEPPERS)}")
+            batched = stepper == cw.STEPPERS[0]
             if nprocs > 1:
                 cost = cw.launch_benchmark(preset, benchmark, nprocs, batched=batched)
             else:
                 cost = cw.benchmark_generation(preset, benchmark, batched=batched)
-            typer.echo(
-                f"{preset} ({stepper} stepper): {cost:.3f} wall s per simulated s "
-                f"on {nprocs} rank(s)"
-            )
+            typer.echo(cw.benchmark_line(preset, stepper, cost, nprocs))
             return
-        if stepper != "batched":
+        if stepper != cw.STEPPERS[0]:
             fail("--stepper only applies to --benchmark (a generation uses the batched step)")
         if nprocs > 1:
             path = cw.launch_mpi(params, nprocs, out, progress=progress, resume=resume)

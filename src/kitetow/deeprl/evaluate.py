@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from kitetow._jit import fast_entry
 from kitetow.config import Config
 from kitetow.deeprl.algos import deeprl_section, load_model
+from kitetow.env.spaces import from_unit_box
 from kitetow.physics.layout import (
     CRASHED,
     N_OUT,
@@ -443,4 +444,4 @@ def _to_env_bounds(policy: DeepPolicy, a: NDArray[np.float64], env_space: Any) -
             f"policy {policy.name!r}: its action space [{lo}, {hi}] is neither the environment's "
             f"[{env_lo}, {env_hi}] nor the scaled [-1, 1]"
         )
-    return 0.5 * (env_hi + env_lo) + 0.5 * (env_hi - env_lo) * a
+    return from_unit_box(a, env_lo, env_hi)

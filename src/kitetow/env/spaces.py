@@ -102,3 +102,11 @@ RESET_INFO_FLOATS: tuple[tuple[str, int], ...] = (
     ("psi", V_PSI),
     ("wind_time_offset", V_WIND_T0),
 )
+
+
+def from_unit_box(
+    a: NDArray[np.float64], low: NDArray[np.float64], high: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Actions ``a`` of the scaled Box [-1, 1] mapped affinely onto ``[low, high]`` (-1 ->
+    low, 1 -> high); the one map of ``deeprl.scale_action``, in training and evaluation."""
+    return 0.5 * (high + low) + 0.5 * (high - low) * a

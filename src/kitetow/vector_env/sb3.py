@@ -27,6 +27,7 @@ import numpy as np
 
 from kitetow.config import Config
 from kitetow.env import DEEP_FEATURES
+from kitetow.env.spaces import from_unit_box
 from kitetow.vector_env import CompiledVectorEnv, KitePumpVectorEnv, KiteTowVectorEnv
 
 try:
@@ -62,14 +63,13 @@ class CompiledVecEnv(VecEnv):
         self.vector_env = vector_env
         venv = self.vector_env
         space = venv.single_action_space
-        self._scale: tuple[np.ndarray, np.ndarray] | None = None
+        self._bounds: tuple[np.ndarray, np.ndarray] | None = None  # set: actions are scaled
         if scale_action:
             if not isinstance(space, gym.spaces.Box):
                 raise ValueError(
                     f"scale_action: the action space is {space}, not a Box (nothing to scale)"
                 )
-            low, high = space.low.astype(np.float64), space.high.astype(np.float64)
-            self._scale = (0.5 * (high + low), 0.5 * (high - low))
+            self._bounds = (space.low.astype(np.float64), space.high.astype(np.float64))
             space = gym.spaces.Box(-1.0, 1.0, space.shape, np.float32)
         super().__init__(venv.num_envs, venv.single_observation_space, space)
         if seed is not None:
@@ -105,9 +105,8 @@ class CompiledVecEnv(VecEnv):
         actions = np.asarray(self._actions)
         if self.vector_env.action_mode == "discrete":
             actions = actions.reshape(self.num_envs).astype(np.int64, copy=False)
-        elif self._scale is not None:
-            centre, half = self._scale
-            actions = centre + half * actions.astype(np.float64)
+        elif self._bounds is not None:
+            actions = from_unit_box(actions.astype(np.float64), *self._bounds)
         obs, reward, terminated, truncated, info = self.vector_env.step(actions)
         self._actions = None
         self.last_info = info

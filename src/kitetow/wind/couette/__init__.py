@@ -90,17 +90,19 @@ from kitetow.wind.couette.params import (
     parse_assignments,
 )
 from kitetow.wind.couette.run import generate_couette
-from kitetow.wind.couette.solver import INSTALL_HINT, benchmark_generation
+from kitetow.wind.couette.solver import INSTALL_HINT, STEPPERS, benchmark_generation, benchmark_line
 
 __all__ = [
     "INSTALL_HINT",
     "KIND",
     "PRESETS",
+    "STEPPERS",
     "CouetteBlowupError",
     "CouetteError",
     "CouetteParams",
     "CouetteSpinupError",
     "benchmark_generation",
+    "benchmark_line",
     "couette_params",
     "couette_statistics",
     "generate_couette",

@@ -17,7 +17,13 @@ from kitetow.wind.couette.errors import CouetteError
 from kitetow.wind.couette.output import existing_ok
 from kitetow.wind.couette.params import KIND, PRESETS, CouetteParams, describe
 from kitetow.wind.couette.run import generate_couette
-from kitetow.wind.couette.solver import INSTALL_HINT, benchmark_generation, mpi_comm
+from kitetow.wind.couette.solver import (
+    INSTALL_HINT,
+    STEPPERS,
+    benchmark_generation,
+    benchmark_line,
+    mpi_comm,
+)
 
 _DESCRIPTION = (
     "Turbulent plane Couette flow computed with Dedalus 3: the paper's wind, regenerated."
@@ -81,7 +87,7 @@ def launch_benchmark(preset: str, sim_seconds: float, nprocs: int, batched: bool
     import subprocess
 
     args = ["--preset", preset, "--benchmark", repr(float(sim_seconds))]
-    args += ["--stepper", "batched" if batched else "dedalus"]
+    args += ["--stepper", STEPPERS[0] if batched else STEPPERS[1]]
     env = dict(os.environ, OMP_NUM_THREADS="1")
     res = subprocess.run(
         _mpirun_cmd(nprocs, args), env=env, check=False, capture_output=True, text=True
@@ -109,18 +115,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--benchmark", type=float, default=None, metavar="SIM_SECONDS")
     ap.add_argument(
         "--stepper",
-        choices=("batched", "dedalus"),
-        default="batched",
+        choices=STEPPERS,
+        default=STEPPERS[0],
         help="with --benchmark: kitetow's batched SBDF2 or Dedalus's own loop",
     )
     a = ap.parse_args(argv)
     if a.benchmark is not None:
-        cost = benchmark_generation(a.preset, a.benchmark, batched=a.stepper == "batched")
+        cost = benchmark_generation(a.preset, a.benchmark, batched=a.stepper == STEPPERS[0])
         if mpi_comm().rank == 0:
-            print(
-                f"{a.preset} ({a.stepper} stepper): {cost:.3f} wall s per simulated s "
-                f"on {mpi_comm().size} rank(s)"
-            )
+            print(benchmark_line(a.preset, a.stepper, cost, mpi_comm().size))
         return 0
     if a.params is not None:
         params = CouetteParams.model_validate(json.loads(a.params.read_text()))

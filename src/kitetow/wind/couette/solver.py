@@ -231,6 +231,16 @@ class Simulation:
         return self.u_out.gather_data(layout="g")
 
 
+#: The steppers ``benchmark_generation`` times: the generator's batched SBDF2 step
+#: (:mod:`kitetow.wind.couette.stepper`) and Dedalus's own per-subproblem loop.
+STEPPERS: tuple[str, ...] = ("batched", "dedalus")
+
+
+def benchmark_line(preset: str, stepper: str, cost: float, nprocs: int) -> str:
+    """The one line a benchmark prints (``launch.launch_benchmark`` reads it back)."""
+    return f"{preset} ({stepper} stepper): {cost:.3f} wall s per simulated s on {nprocs} rank(s)"
+
+
 def benchmark_generation(
     preset: str = "default", sim_seconds: float = 20.0, batched: bool = True
 ) -> float:
