@@ -98,3 +98,13 @@ def test_prune_cache_removes_only_stale_siblings(tmp_path: Path) -> None:
     assert keep.exists()
     assert fresh.exists()
     assert not stale.exists()
+
+
+def test_vector_features_prefer_512_bits_only_with_avx512() -> None:
+    avx512 = "+avx2,+avx512f,+fma"
+    assert _jit._vector_features(avx512, None) == avx512 + ",-prefer-256-bit"
+    assert _jit._vector_features(avx512, "512") == avx512 + ",-prefer-256-bit"
+    assert _jit._vector_features(avx512, "256") is None
+    assert _jit._vector_features("+avx2,-avx512f,+fma", None) is None
+    with pytest.raises(ValueError, match=r"KITETOW_VECTOR_BITS='128'.*256 or 512"):
+        _jit._vector_features(avx512, "128")

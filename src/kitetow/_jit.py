@@ -204,6 +204,50 @@ def prepare_cache_dir() -> Path | None:
 
 _configure_cache()
 
+#: Environment variable: the vector width [bits] LLVM prefers in the kernels on a CPU with
+#: AVX-512, "512" (the default) or "256" (LLVM's own choice on most such CPUs).
+VECTOR_BITS_ENV = "KITETOW_VECTOR_BITS"
+
+
+def _vector_features(host_features: str, setting: str | None) -> str | None:
+    """The CPU feature string for numba's code generator, or None to leave numba's default.
+
+    LLVM's tuning for many AVX-512 CPUs prefers 256-bit vectors (``prefer-256-bit``); the SIMD
+    batch kernel (16 environments per call) runs 2 zmm iterations per step instead of 4 ymm
+    and is 20 % faster per core on the machines of docs/physics.md. The arithmetic is the same
+    IEEE operations lane by lane, so results do not depend on the width
+    (tests/physics/test_batch.py compares both). ``setting`` is :data:`VECTOR_BITS_ENV`'s
+    value; a value other than 256 or 512 is an error naming it.
+    """
+    bits = (setting or "512").strip()
+    if bits not in ("256", "512"):
+        raise ValueError(f"{VECTOR_BITS_ENV}={setting!r}: expected 256 or 512 (vector bits)")
+    if bits == "256" or "+avx512f" not in host_features.split(","):
+        return None
+    return host_features + ",-prefer-256-bit"
+
+
+def _configure_vectors() -> None:
+    """Apply :func:`_vector_features` to numba's configuration, on import (before any kernel
+    is compiled; the cache keys kernels by the feature string, so each width has its own).
+
+    numba's configuration is per process: code of the user's own compiled after this import
+    gets the same preference. ``NUMBA_CPU_NAME`` or ``NUMBA_CPU_FEATURES`` set by the user
+    take precedence (nothing is changed)."""
+    config: Any = numba.config
+    if config.CPU_NAME is not None or config.CPU_FEATURES is not None:
+        return
+    from llvmlite import binding
+
+    features = _vector_features(
+        binding.get_host_cpu_features().flatten(), os.environ.get(VECTOR_BITS_ENV)
+    )
+    if features is not None:
+        config.CPU_FEATURES = features
+
+
+_configure_vectors()
+
 #: Flags for every scalar kernel (physics step, wind samplers, RL updates).
 JIT_FLAGS: dict[str, Any] = {
     "cache": True,

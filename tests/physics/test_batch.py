@@ -190,3 +190,73 @@ def test_z_row_starts_are_the_lookup_thresholds() -> None:
     np.testing.assert_array_equal(got, np.searchsorted(starts, z, side="right") - 1)
     assert np.all(np.diff(starts) > 0)
     assert starts.size == _CHEBYSHEV_Z.size + 2
+
+
+_WIDTH_RUN = """
+import hashlib, sys
+import numpy as np
+import numba
+from kitetow._rng import seed_states
+from kitetow.physics import layout as L, pack, reset_state
+from kitetow.physics.batch import BATCH_LANES, batch_wind, run_decision_batch
+from kitetow.physics.integrators import get_integrator
+from kitetow.wind import ConstantWind
+from kitetow.wind.gridded import GriddedWind
+from tests.conftest import config_with
+
+rng = np.random.default_rng(3)
+frames = rng.standard_normal((6, 13, 18, 32, 3)).astype(np.float32) * 2.0
+frames[..., 0] += 12.0
+field = GriddedWind(frames, np.linspace(0.0, 60.0, 13), x0=0.0, dx=10.0, y0=-90.0, dy=10.0,
+                    dt_frame=1.5, time_interpolation="linear")
+pa = pack(config_with(episode={"duration": 8.0}))
+step = get_integrator("semi_implicit_euler")
+h = hashlib.sha256()
+for wind in (ConstantWind((12.0, 0.0, 0.0)), field):
+    (prefetch, lane_step), kernel = batch_wind(True, wind)
+    env = np.zeros((BATCH_LANES, L.N_STATE))
+    for k in range(BATCH_LANES):
+        reset_state(env[k], pa.p, 37.0 * k, 5.0 * k - 40.0, 0.3 + 0.06 * k, 0.1, k % 12, k % 11,
+                    0.7 * k)
+    env_rng = seed_states(0, BATCH_LANES)
+    rows = np.arange(BATCH_LANES, dtype=np.int64)
+    outs = np.zeros((BATCH_LANES, L.N_OUT))
+    status = np.zeros(BATCH_LANES, dtype=np.int64)
+    for i in range(30):
+        acts = (np.arange(BATCH_LANES) * 7 + i) % 9
+        run_decision_batch(env, rows, pa.p, pa.cl, pa.cd, pa.psi, acts, step, kernel, wind.data,
+                           env_rng, prefetch, lane_step, outs, status)
+        h.update(env.tobytes())
+        h.update(outs.tobytes())
+        h.update(status.tobytes())
+print(numba.config.CPU_FEATURES is not None, h.hexdigest())
+"""
+
+
+def test_batch_results_do_not_depend_on_the_vector_width() -> None:
+    """The batch kernel compiled for 512-bit vectors (2 zmm iterations per step of 16 lanes,
+    kitetow's default on AVX-512 CPUs) and for 256-bit ones (4 ymm iterations) gives the same
+    bits, in a constant wind (fused) and a gridded one (staged)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from llvmlite import binding
+
+    if "+avx512f" not in binding.get_host_cpu_features().flatten().split(","):
+        pytest.skip("this CPU has no AVX-512: one vector width only")
+    root = Path(__file__).resolve().parents[2]
+    digests = {}
+    for bits in ("512", "256"):
+        env = {**os.environ, "KITETOW_VECTOR_BITS": bits}
+        env.pop("NUMBA_CPU_FEATURES", None)
+        env.pop("NUMBA_CPU_NAME", None)
+        out = subprocess.run(
+            [sys.executable, "-c", _WIDTH_RUN], cwd=root, env=env, capture_output=True,
+            text=True, check=True,
+        )  # fmt: skip
+        digests[bits] = out.stdout.split()[-2:]
+    assert digests["512"][0] == "True"  # the 512-bit preference was applied
+    assert digests["256"][0] == "False"
+    assert digests["512"][1] == digests["256"][1]
