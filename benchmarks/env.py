@@ -55,7 +55,6 @@ import kitetow
 from _fields import benchmark_field
 from _timing import best_rate, best_rates
 from kitetow.env import BOX_FEATURES, KiteTowEnv
-from kitetow.rl.trainer import prefer_passive_wait
 
 
 def _steps(env: Any, actions: list[int]) -> int:
@@ -150,7 +149,6 @@ def main(argv: list[str] | None = None) -> int:
     disc = env_rate(steps, repeats)
     box = env_rate(steps, repeats, observation="box", features=tuple(BOX_FEATURES))
     kern = kernel_rate(steps, repeats)
-    prefer_passive_wait()  # idle OpenMP threads sleep (before the first parallel kernel)
     vec_decisions = 5 * steps
     vec2 = vector_rate(vec_decisions, repeats, threads=2)
     vec1 = vector_rate(vec_decisions, repeats, threads=1)
@@ -213,7 +211,6 @@ def _pump(steps: int, repeats: int, as_json: bool) -> int:
     """The pumping task's vector env (module docstring)."""
     from kitetow.pump_baseline import pump_preset
 
-    prefer_passive_wait()
     rate = vector_rate(
         steps, repeats, threads=2, env_id="kitetow/KitePump-v0", config=pump_preset()
     )

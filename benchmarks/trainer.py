@@ -37,8 +37,6 @@ import sys
 import time
 from typing import Any
 
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as the trainer does (see there)
-
 import numba
 import numpy as np
 

@@ -54,7 +54,6 @@ from kitetow.rl.evaluate import (
     run_episodes,
 )
 from kitetow.rl.spaces import ObservationSpace
-from kitetow.rl.trainer import prefer_passive_wait
 
 #: The ``fixed`` policy is the evaluator's ``constant`` kind.
 POLICY_FIXED = POLICY_CONSTANT
@@ -113,9 +112,6 @@ def rollout(
         Per-episode arrays ``return`` [m], ``distance`` [m] (final x_v - x0), ``x_final``,
         ``y_final`` [m], ``duration`` [s], ``mean_height`` [m], ``length`` [decisions],
         ``crashed``, ``nonfinite``, ``n_fallback`` [-].
-
-    Sets ``OMP_WAIT_POLICY=PASSIVE`` in the process environment unless it is set
-    (:func:`kitetow.rl.trainer.prefer_passive_wait`).
     """
     if policy not in POLICIES:
         raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
@@ -123,7 +119,6 @@ def rollout(
         raise ValueError(f"fixed_action = {fixed_action}: must be in [0, {N_ACTIONS})")
     if n_episodes < 1:
         raise ValueError(f"n_episodes = {n_episodes}: must be >= 1")
-    prefer_passive_wait()
     if wind is None:
         from kitetow.wind import make_wind
 

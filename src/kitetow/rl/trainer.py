@@ -103,7 +103,6 @@ from kitetow.rl.trainer_state import (
     TrainerState,
     atomic_savez,
     config_hash,
-    prefer_passive_wait,
 )
 
 #: Environments from which the physics goes through the SIMD batch kernel. A chunk of
@@ -336,11 +335,6 @@ class Trainer:
         The kernels' bundles of ``config`` and ``wind`` (:func:`kitetow.rl.bundles.build`),
         if already built.
 
-    Notes
-    -----
-    Sets the environment variable ``OMP_WAIT_POLICY=PASSIVE`` unless it is set already
-    (:func:`prefer_passive_wait`: idle kernel threads sleep instead of spinning).
-
     Examples
     --------
     >>> trainer = Trainer(config)                               # doctest: +SKIP
@@ -350,7 +344,6 @@ class Trainer:
     """
 
     def __init__(self, config: Config, wind: Any = None, bundles: Bundles | None = None) -> None:
-        prefer_passive_wait()
         if bundles is None:
             bundles = build(config, wind)
         elif bundles.config is not config or (wind is not None and bundles.wind is not wind):
@@ -507,5 +500,4 @@ __all__ = [
     "atomic_savez",
     "concat_metrics",
     "config_hash",
-    "prefer_passive_wait",
 ]

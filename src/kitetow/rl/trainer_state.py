@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -230,14 +229,3 @@ class TrainerState:
 def atomic_savez(path: Path, arrays: dict[str, Any]) -> None:
     """``np.savez`` to ``path`` atomically (:func:`kitetow._io.savez`)."""
     savez(path, arrays)
-
-
-def prefer_passive_wait() -> None:
-    """Make idle OpenMP threads sleep instead of spin (``OMP_WAIT_POLICY=PASSIVE``).
-
-    A round ends with the threads waiting for each other; on a machine shared with other
-    processes, spinning threads took the cores from the working ones and two threads ran ~10x
-    slower than one (measured, GNU OpenMP layer). Effective only before the first parallel
-    kernel starts the OpenMP runtime; an explicit setting in the environment wins.
-    """
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")

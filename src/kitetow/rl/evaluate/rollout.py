@@ -198,16 +198,10 @@ def episode_streams(
 def eval_defaults(
     config: Config, duration: float | None, seed: int | None, wind: Any
 ) -> tuple[float, int, Any]:
-    """Episode length [s], seed and wind source of an evaluation, with their defaults.
-
-    Also sets ``OMP_WAIT_POLICY=PASSIVE`` in the process environment unless it is set
-    (:func:`kitetow.rl.trainer.prefer_passive_wait`: idle threads sleep)."""
-    from kitetow.rl.trainer import prefer_passive_wait
-
+    """Episode length [s], seed and wind source of an evaluation, with their defaults."""
     t_ep = config.evaluate.duration if duration is None else float(duration)
     if not (math.isfinite(t_ep) and t_ep > 0):
         raise ValueError(f"duration = {t_ep}: must be a positive number of seconds")
-    prefer_passive_wait()
     if wind is None:
         from kitetow.wind import make_wind
 
@@ -262,8 +256,6 @@ def evaluate(
         :data:`EPISODE_FLOAT` / :data:`EPISODE_INT`, per-decision :data:`DECISION_INT` and
         ``dec_beta`` [rad], trajectory :data:`TRAJ_FLOAT`; coordinates ``alpha_grid``,
         ``psi_grid`` [rad] and ``beta_edges`` [rad]; the settings as attributes.
-
-    Sets ``OMP_WAIT_POLICY=PASSIVE`` unless the environment has it (:func:`eval_defaults`).
     """
     n_ep = config.evaluate.episodes if n_episodes is None else int(n_episodes)
     if n_ep < 1:
@@ -313,8 +305,6 @@ def flight_episode(
         The dataset of :func:`evaluate` for the one episode (dimension ``episode`` of length 1,
         coordinate = ``episode``), with the fine ``sample`` dimension; attribute
         ``sample_interval_s`` is the effective interval.
-
-    Sets ``OMP_WAIT_POLICY=PASSIVE`` unless the environment has it (:func:`eval_defaults`).
     """
     episode = int(episode)
     if episode < 0:
