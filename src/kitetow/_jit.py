@@ -3,8 +3,10 @@
 It is also the only module that touches numba internals, each behind one documented function
 with a safe fallback: :func:`_stable_identity` (a dispatcher UUID fixed by name, for the cache),
 :func:`_package_locator` (cache files named by their path inside the package),
-:func:`_fixed_tuple` (an array's values as a tuple) and :func:`fast_entry` (a compiled
-overload's entry point, skipping the dispatch).
+:func:`_fixed_tuple` (an array's values as a tuple), :func:`_prefetch` (a cache hint,
+LLVM's ``llvm.prefetch``) and :func:`fast_entry` (a compiled overload's entry point, skipping
+the dispatch). On import it also sets numba's CPU features (:func:`_configure_vectors`) and
+the OpenMP wait (:func:`_configure_openmp`).
 
 ``fastmath`` is off (strict IEEE arithmetic): ``nnan``/``ninf`` would let LLVM delete the NaN
 checks that turn a numerical blow-up into a status code, ``reassoc`` would make results depend
@@ -343,6 +345,49 @@ def _fixed_tuple() -> Any:
 
 
 fixed_tuple = _fixed_tuple()
+
+
+def _prefetch() -> Any:
+    """``prefetch(array, index)`` in compiled code: a hint to bring the cache line of
+    ``array[index]`` (a 1-D contiguous array, an unsigned index) into the caches, LLVM's
+    ``llvm.prefetch`` (read, high locality). No bounds check, no fault and no result: an index
+    outside the array only wastes the hint. A no-op without the JIT."""
+
+    def prefetch_py(array: Any, index: Any) -> None:
+        return None
+
+    if getattr(numba.config, "DISABLE_JIT", False):
+        return prefetch_py
+    try:
+        from llvmlite import ir
+        from numba.core import cgutils, types
+        from numba.extending import intrinsic
+    except ImportError:  # another numba: the hint is dropped, results are the same
+        return prefetch_py
+
+    @intrinsic
+    def prefetch(typingctx: Any, array: Any, index: Any) -> Any:
+        if not (isinstance(array, types.Array) and array.ndim == 1 and array.layout == "C"):
+            return None
+        if not isinstance(index, types.Integer):
+            return None
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            ary = context.make_array(signature.args[0])(context, builder, args[0])
+            ptr = builder.gep(ary.data, [args[1]])
+            i8p = builder.bitcast(ptr, ir.IntType(8).as_pointer())
+            i32 = ir.IntType(32)
+            fnty = ir.FunctionType(ir.VoidType(), [i8p.type, i32, i32, i32])
+            fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+            builder.call(fn, [i8p, i32(0), i32(3), i32(1)])  # read, high locality, data
+            return context.get_dummy_value()
+
+        return types.void(array, index), codegen
+
+    return prefetch
+
+
+prefetch = _prefetch()
 
 
 def njit(func: F) -> F:

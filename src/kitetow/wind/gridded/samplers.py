@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Literal, NamedTuple, TypedDict
 import numpy as np
 from numpy.typing import NDArray
 
-from kitetow._jit import njit, njit_inline
+from kitetow._jit import njit, njit_inline, prefetch
 from kitetow.wind.gridded.errors import GriddedWindError
 from kitetow.wind.gridded.layout import (
     G_AMP,
@@ -282,6 +282,17 @@ _INF = np.inf
 
 
 @njit_inline
+def _prefetch_corners(a: np.ndarray, p: np.uint64, sy: np.uint64) -> None:
+    """Prefetch the cache lines of the 12 corner values of one level (first corner ``p``):
+    the first and last value of each of the two rows."""
+    five = np.uint64(5)
+    prefetch(a, p)
+    prefetch(a, p + five)
+    prefetch(a, p + sy)
+    prefetch(a, p + sy + five)
+
+
+@njit_inline
 def _fill(a: np.ndarray, zs: np.ndarray, r: int, k: int, p: np.uint64, sy: np.uint64) -> None:
     """The 12 corner values of one level of one frame (first corner ``p``) into rows ``r``."""
     o = np.uint64(3)
@@ -451,6 +462,13 @@ def _stage(a: np.ndarray, starts: np.ndarray, zs: np.ndarray, r: int, k: int, t:
         q = _start(a, off, k1)
         _fill(a, zs, r + _W_C + 24, k, q, sy)
         _fill(a, zs, r + _W_C + 36, k, q + sz, sy)
+        k1 += 1
+        k1 = 0 if k1 >= int(a[2 * G_NT]) else k1
+    # the next frame's corners of this cell: the lane's next stage is often a new frame in
+    # the same cell, and the cache miss it would take is most of a stage's cost
+    p = _start(a, off, k1)
+    _prefetch_corners(a, p, sy)
+    _prefetch_corners(a, p + sz, sy)
 
 
 @njit_inline
