@@ -19,9 +19,9 @@ Scales (all with the paper's physics, observations, reward and SARSA schedules):
   paper's distilled rule fails; in the sheared winds it flies in most seeds.
 * ``paper``: the paper's budget and settings (6e8 decisions, one environment, alpha0 = 20 deg,
   psi0 = 0, 350 s episodes; 166 x 600 s test episodes with the flow from its start), Couette wind
-  by default. 3.6-4.6 h of training on one core (the Couette flow's generation: about 20 min
-  more); with ``--n-envs 32`` (the batch kernel on 2 cores) about 1 h in the linear wind and
-  70 min in the Couette flow (2 idle cores).
+  by default. 2.7-4.6 h of training on one core (the Couette flow's generation: about 20 min
+  more); with ``--n-envs 32`` (the batch kernel on 2 cores) about 30 min in the linear wind and
+  41 min in the Couette flow (2 idle cores; docs/results.md, section 6).
 * ``smoke``: a tiny test scale (2e4 decisions; 4e4 with 32 environments in the linear wind;
   20 s episodes, 4 x 60 s test episodes) that runs every step in about a minute; the kite does
   not learn to fly.

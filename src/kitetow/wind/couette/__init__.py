@@ -57,7 +57,7 @@ or from Python ``generate_couette(PRESETS["quick"])``. The result is cached unde
 resumes from its last checkpoint (``<out>.work-<hash>/``, written atomically every minute).
 
 Cost on this 2-core machine, idle, 2 ranks (docs/wind-couette.md): ``quick`` 2 min of wall
-time; ``default`` 18.5 min (1.4 wall seconds per simulated second, the stepping with the
+time; ``default`` 18.5-21.5 min (1.4 wall seconds per simulated second, the stepping with the
 batched SBDF2 step of :mod:`kitetow.wind.couette.stepper` 0.9). The 8x8x16 test case takes
 2-3 s.
 
