@@ -108,9 +108,3 @@ def test_vector_features_prefer_512_bits_only_with_avx512() -> None:
     assert _jit._vector_features("+avx2,-avx512f,+fma", None) is None
     with pytest.raises(ValueError, match=r"KITETOW_VECTOR_BITS='128'.*256 or 512"):
         _jit._vector_features(avx512, "128")
-
-
-def test_openmp_threads_spin_unless_the_user_chose_a_policy() -> None:
-    assert _jit._openmp_wait({}) == {"GOMP_SPINCOUNT": str(_jit.OPENMP_SPIN_COUNT)}
-    assert _jit._openmp_wait({"GOMP_SPINCOUNT": "1000"}) == {}
-    assert _jit._openmp_wait({"OMP_WAIT_POLICY": "PASSIVE"}) == {}

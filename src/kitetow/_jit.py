@@ -5,8 +5,7 @@ with a safe fallback: :func:`_stable_identity` (a dispatcher UUID fixed by name,
 :func:`_package_locator` (cache files named by their path inside the package),
 :func:`_fixed_tuple` (an array's values as a tuple), :func:`_prefetch` (a cache hint,
 LLVM's ``llvm.prefetch``) and :func:`fast_entry` (a compiled overload's entry point, skipping
-the dispatch). On import it also sets numba's CPU features (:func:`_configure_vectors`) and
-the OpenMP wait (:func:`_configure_openmp`).
+the dispatch). On import it also sets numba's CPU features (:func:`_configure_vectors`).
 
 ``fastmath`` is off (strict IEEE arithmetic): ``nnan``/``ninf`` would let LLVM delete the NaN
 checks that turn a numerical blow-up into a status code, ``reassoc`` would make results depend
@@ -249,36 +248,6 @@ def _configure_vectors() -> None:
 
 
 _configure_vectors()
-
-#: libgomp's busy-wait of numba's worker threads after a parallel kernel [spin iterations]:
-#: about 16 ms of spinning on the machines of docs/physics.md (then they sleep).
-OPENMP_SPIN_COUNT = 1_000_000
-
-
-def _openmp_wait(environ: dict[str, str]) -> dict[str, str]:
-    """The environment variables to add so that numba's OpenMP worker threads keep spinning
-    between the parallel kernels of a training loop or a vector environment, or {} when the
-    user chose a waiting policy (``GOMP_SPINCOUNT`` or ``OMP_WAIT_POLICY`` set).
-
-    A trainer round or a vector-environment step is one parallel kernel of a few hundred
-    microseconds, with sequential work (Q updates, Python) between them. In that pattern
-    libgomp's threads went to sleep right after each kernel (as with its throttled spin count
-    of 1000) and the wake-up cost about as much as the second thread gained: 2 threads
-    trained 1.0-1.1x as fast as 1 (docs/physics.md, "Two threads").
-    """
-    if "GOMP_SPINCOUNT" in environ or "OMP_WAIT_POLICY" in environ:
-        return {}
-    return {"GOMP_SPINCOUNT": str(OPENMP_SPIN_COUNT)}
-
-
-def _configure_openmp() -> None:
-    """Apply :func:`_openmp_wait` to this process's environment, on import: libgomp reads it
-    when it is loaded, which numba does at the first parallel kernel (a libgomp loaded before,
-    by another library, keeps its own setting). Child processes inherit the variable."""
-    os.environ.update(_openmp_wait(dict(os.environ)))
-
-
-_configure_openmp()
 
 #: Flags for every scalar kernel (physics step, wind samplers, RL updates).
 JIT_FLAGS: dict[str, Any] = {
