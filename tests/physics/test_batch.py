@@ -193,7 +193,7 @@ def test_z_row_starts_are_the_lookup_thresholds() -> None:
 
 
 _WIDTH_RUN = """
-import hashlib, sys
+import hashlib
 import numpy as np
 import numba
 from kitetow._rng import seed_states
@@ -201,14 +201,10 @@ from kitetow.physics import layout as L, pack, reset_state
 from kitetow.physics.batch import BATCH_LANES, batch_wind, run_decision_batch
 from kitetow.physics.integrators import get_integrator
 from kitetow.wind import ConstantWind
-from kitetow.wind.gridded import GriddedWind
 from tests.conftest import config_with
+from tests.physics.test_batch import _UNIFORM_Z, _gridded
 
-rng = np.random.default_rng(3)
-frames = rng.standard_normal((6, 13, 18, 32, 3)).astype(np.float32) * 2.0
-frames[..., 0] += 12.0
-field = GriddedWind(frames, np.linspace(0.0, 60.0, 13), x0=0.0, dx=10.0, y0=-90.0, dy=10.0,
-                    dt_frame=1.5, time_interpolation="linear")
+field = _gridded("linear", _UNIFORM_Z)
 pa = pack(config_with(episode={"duration": 8.0}))
 step = get_integrator("semi_implicit_euler")
 h = hashlib.sha256()
