@@ -172,9 +172,14 @@ def _frame(a: np.ndarray, t: float) -> tuple[int, int, float]:
         t, _hl(a, G_INV_DT), _hl(a, G_CT), _hl(a, G_CBT),
         nt, np.float64(a[2 * G_NT]), np.float64(a[2 * G_INV_NT]),
     )  # fmt: skip
+    return k, _next_frame(a, k), ft
+
+
+@njit_inline
+def _next_frame(a: np.ndarray, k: int) -> int:
+    """Frame k + 1, wrapped to 0 after the last (the frame series is periodic)."""
     k1 = k + 1
-    k1 = 0 if k1 >= nt else k1
-    return k, k1, ft
+    return 0 if k1 >= int(a[2 * G_NT]) else k1
 
 
 @njit_inline
@@ -462,8 +467,7 @@ def _stage(a: np.ndarray, starts: np.ndarray, zs: np.ndarray, r: int, k: int, t:
         q = _start(a, off, k1)
         _fill(a, zs, r + _W_C + 24, k, q, sy)
         _fill(a, zs, r + _W_C + 36, k, q + sz, sy)
-        k1 += 1
-        k1 = 0 if k1 >= int(a[2 * G_NT]) else k1
+        k1 = _next_frame(a, k1)
     # the next frame's corners of this cell: the lane's next stage is often a new frame in
     # the same cell, and the cache miss it would take is most of a stage's cost
     p = _start(a, off, k1)
