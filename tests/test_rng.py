@@ -7,8 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from kitetow._rng import seed_sequence_state
-from kitetow.env.kernels import kernel_stream
+from kitetow._rng import kernel_stream, seed_sequence_state
 
 _WORD = st.integers(0, 2**32 - 1)
 
@@ -28,9 +27,15 @@ def test_seed_sequence_state_equals_numpy(entropy: list[int], key: list[int]) ->
 
 def test_kernel_stream_is_the_first_spawned_child() -> None:
     """``kernel_stream`` = the generate_state of SeedSequence(entropy drawn from the
-    generator, spawn_key=(0,)), and it advances the generator by those draws only."""
+    generator, spawn_key=(0,)), and it advances the generator by those draws only, also
+    when the generator holds a buffered 32-bit half-word (the raw-output shortcut must not
+    be taken then) and for a bit generator other than PCG64."""
     gen, ref = np.random.default_rng(4), np.random.default_rng(4)
-    for _ in range(50):
+    for k in range(60):
+        if k % 7 == 3:  # one 32-bit draw: PCG64 keeps the other half for the next
+            assert gen.integers(0, 2**32, dtype=np.uint32) == ref.integers(
+                0, 2**32, dtype=np.uint32
+            )
         got = kernel_stream(gen)
         entropy = ref.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
         want = np.random.SeedSequence(entropy, spawn_key=(0,)).generate_state(4, np.uint64)
@@ -38,6 +43,15 @@ def test_kernel_stream_is_the_first_spawned_child() -> None:
         assert got.dtype == np.uint64
         assert got.shape == (4,)
     assert gen.integers(0, 2**62) == ref.integers(0, 2**62)
+    mt, mt_ref = (
+        np.random.Generator(np.random.MT19937(3)),
+        np.random.Generator(np.random.MT19937(3)),
+    )
+    entropy = mt_ref.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
+    np.testing.assert_array_equal(
+        kernel_stream(mt),
+        np.random.SeedSequence(entropy, spawn_key=(0,)).generate_state(4, np.uint64),
+    )
 
 
 def test_seed_sequence_state_needs_a_full_pool() -> None:

@@ -22,7 +22,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from kitetow._jit import fast_entry, njit
-from kitetow._rng import seed_states
+from kitetow._rng import kernel_stream, seed_states
 from kitetow.config import Config, PumpConfig
 from kitetow.physics.layout import CRASHED, NONFINITE, RUNNING, STATUS_NAMES, TIME_LIMIT
 from kitetow.physics.pump import (
@@ -235,8 +235,7 @@ def draw_start(
     """The random parts of an episode start, drawn from the env's ``np_random`` in this order:
     the kernel stream (wind noise), the attack- and bank-angle indices (``config.initial``:
     grid values or ``"random"``) and the flow-time offset in [0, ``t_range``) [s]."""
-    entropy = generator.integers(0, 2**32, size=4, dtype=np.uint64).tolist()
-    wrng = seed_states(np.random.SeedSequence(entropy), 1)[0].copy()
+    wrng = kernel_stream(generator)
     ini = config.initial
     ia = _grid_index(config.aero.alpha_deg, ini.alpha0_deg, generator)
     ip = _grid_index(config.control.psi_deg, ini.psi0_deg, generator)

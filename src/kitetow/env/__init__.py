@@ -23,6 +23,7 @@ The package has one job per module; every name is importable from :mod:`kitetow.
 
 from __future__ import annotations
 
+from kitetow._rng import kernel_stream
 from kitetow.env.environment import (
     KiteTowEnv,
 )
@@ -31,7 +32,6 @@ from kitetow.env.kernels import (
     box_controls,
     box_features,
     env_step,
-    kernel_stream,
     reset_result,
     set_controls,
     step_result,

@@ -14,11 +14,10 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from kitetow._jit import fast_entry
-from kitetow._rng import seed_states
+from kitetow._rng import kernel_stream, seed_states
 from kitetow.config import Config
 from kitetow.env.kernels import (
     env_step,
-    kernel_stream,
     reset_result,
 )
 from kitetow.env.setup import (

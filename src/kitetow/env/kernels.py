@@ -1,7 +1,7 @@
 """The compiled pieces of a step and a reset, shared by :class:`~kitetow.env.KiteTowEnv`,
 the vector environment and the deep-RL evaluation: Box features, the controls of an action
 (a Discrete(9) grid move or a rate-limited Box command), the reward and observation of a
-decision, and the kernel stream of an episode start.
+decision.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kitetow._jit import njit, njit_callee
-from kitetow._rng import STATE_SIZE, seed_sequence_state
 from kitetow.env.spaces import (
     AP_BOX,
     AP_MAX_DALPHA,
@@ -359,20 +358,3 @@ def env_step(
     status = integrate_interval(s, p, c_l, c_d, ps, int(p[P_N_SUB]), step, wind, wdata, wrng, out)
     step_result(s, ctrl, out, status, task, phys.psi.shape[0], fb, feat, res)
     return status
-
-
-def kernel_stream(generator: np.random.Generator) -> NDArray[np.uint64]:
-    """A fresh uint64[4] kernel stream (:mod:`kitetow._rng`) seeded from ``generator``.
-
-    Draws 128 bits of entropy from ``generator`` (the env's ``np_random``) and spawns one
-    xoshiro256** state from them: the first spawned child of ``SeedSequence(entropy)``, i.e.
-    ``seed_states(SeedSequence(entropy), 1)[0]``, computed by the compiled
-    :func:`kitetow._rng.seed_sequence_state` (numpy's SeedSequence costs ~50 us per episode
-    in Python).
-    """
-    entropy = np.empty(5, dtype=np.uint64)
-    entropy[:4] = generator.integers(0, 2**32, size=4, dtype=np.uint64)
-    entropy[4] = 0  # the spawn key (0,)
-    words = np.empty(STATE_SIZE, dtype=np.uint64)
-    seed_sequence_state(entropy, words)
-    return words
