@@ -87,6 +87,22 @@ def test_seed_list_and_partial_reset_match_single_envs() -> None:
     assert list(info2["_reel_work"]) == [False, True, False]
 
 
+def test_partial_reset_info_equals_sync_vector_env() -> None:
+    """A reset of some environments only, without new seeds (each generator goes on): the
+    same starts and info (absent entries None / 0 / False) as SyncVectorEnv."""
+    data = pump_preset().model_dump()
+    data["initial"] = {**data["initial"], "alpha0_deg": "random", "psi0_deg": "random"}
+    kw = {"config": Config.model_validate(data), **SHORT}
+    vec = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", **kw)
+    ref = gym.make_vec(ENV_ID, num_envs=3, vectorization_mode="sync", **kw)
+    assert data_equivalence(vec.reset(seed=4), ref.reset(seed=4))
+    for _ in range(3):
+        mask = np.array([False, True, False])
+        got = vec.reset(options={"reset_mask": mask})
+        assert data_equivalence(got, ref.reset(options={"reset_mask": mask}))
+        assert got[1]["status"][0] is None
+
+
 def test_results_do_not_depend_on_the_thread_count() -> None:
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("numba has one thread")

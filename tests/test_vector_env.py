@@ -92,6 +92,24 @@ def test_seed_list_and_partial_reset_match_single_envs() -> None:
         vec.reset(options={"reset_mask": np.zeros(3, dtype=bool)})
 
 
+def test_partial_reset_info_equals_sync_vector_env() -> None:
+    """A reset of some environments only: absent entries as SyncVectorEnv fills them (status
+    None, values 0, masks False), present ones equal, for both kernels."""
+    for n in (3, BATCH_MIN_ENVS + 1):
+        vec = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+        ref = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync")
+        assert data_equivalence(vec.reset(seed=2), ref.reset(seed=2))
+        mask = np.zeros(n, dtype=bool)
+        mask[1] = True
+        got = vec.reset(seed=[None] * n, options={"reset_mask": mask})
+        want = ref.reset(seed=[None] * n, options={"reset_mask": mask})
+        assert data_equivalence(got, want)
+        assert got[1]["status"][0] is None
+        assert got[1]["status"][1] == "running"
+        assert got[1]["x0"][0] == 0.0
+        assert not got[1]["_x0"][0]
+
+
 def test_results_do_not_depend_on_the_thread_count() -> None:
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("numba has one thread")

@@ -17,7 +17,8 @@ number of threads.
 Environment i behaves as ``KiteTowEnv(...).reset(seed=seed + i)`` step for step: it owns a numpy
 Generator seeded like the single environment's ``np_random``, and every episode start takes a
 fresh kernel stream from it (:func:`kitetow.env.kernel_stream`), drawn in Python when the
-previous episode starts (so the compiled step can restart the environment by itself).
+previous episode starts (so the compiled step can restart the environment by itself); a
+``reset()`` without a new seed starts from that pre-drawn stream as well.
 
 >>> import gymnasium as gym
 >>> import kitetow

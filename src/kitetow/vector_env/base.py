@@ -30,9 +30,53 @@ from numpy.typing import NDArray
 
 from kitetow._jit import fast_entry
 from kitetow.physics.layout import CRASHED, NONFINITE, STATUS_NAMES, TIME_LIMIT
-from kitetow.vector_env.kernels import MODE_IDLE, MODE_RESET, MODE_STEP
+from kitetow.vector_env.kernels import (
+    INFO_PRESENT,
+    INFO_STARTED,
+    INFO_STEPPED,
+    MODE_IDLE,
+    MODE_RESET,
+    MODE_STEP,
+    info_arrays,
+)
 
 _STATUS_ARRAY = np.array([STATUS_NAMES[k] for k in sorted(STATUS_NAMES)], dtype=object)
+# terminated[status] (a crash or a non-finite state) and truncated[status] (the time limit)
+_TERMINATED = np.array([k in (CRASHED, NONFINITE) for k in sorted(STATUS_NAMES)])
+_TRUNCATED = np.array([k == TIME_LIMIT for k in sorted(STATUS_NAMES)])
+
+
+class InfoLayout:
+    """The info keys of a task's vector env that come from its result rows.
+
+    ``present``, ``stepped``, ``started``: (name, column) of the keys of steps and resets, of
+    steps only, of resets only; the column :data:`~kitetow.vector_env.kernels.INFO_DISTANCE` is the result column
+    ``distance_col`` minus the episode's start x (``distance``). ``int_keys``: keys given as
+    int64 (the rest are float64). Besides these every info has ``status``.
+    """
+
+    def __init__(
+        self,
+        present: Sequence[tuple[str, int]],
+        stepped: Sequence[tuple[str, int]] = (),
+        started: Sequence[tuple[str, int]] = (),
+        *,
+        distance_col: int = 0,
+        int_keys: Sequence[str] = (),
+    ) -> None:
+        keys = [*present, *stepped, *started]
+        self.names = tuple(name for name, _ in keys)
+        self.mask_names = ("_status", *("_" + name for name in self.names))
+        self.cols = np.array([j for _, j in keys], dtype=np.int64)
+        groups = [INFO_PRESENT] * len(present) + [INFO_STEPPED] * len(stepped)
+        self.groups = np.array(groups + [INFO_STARTED] * len(started), dtype=np.int64)
+        self.distance_col = int(distance_col)
+        self.int_keys = tuple(int_keys)
+        #: value rows of the three groups: [0, a), [a, b), [b, len(names))
+        self.a, self.b = len(present), len(present) + len(stepped)
+
+    def __repr__(self) -> str:
+        return f"InfoLayout({self.names!r})"
 
 
 def check_autoreset_mode(autoreset_mode: AutoresetMode | str) -> AutoresetMode:
@@ -66,13 +110,16 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
     #: ``"discrete"`` (integer actions) or ``"box"`` (float rows), set by the subclass.
     action_mode: str = "discrete"
     #: Attributes holding compiled functions (dropped when pickled, bound again after).
-    _unpicklable: tuple[str, ...] = ("_kernel", "_args")
+    _unpicklable: tuple[str, ...] = ("_kernel", "_args", "_info_kernel")
+    #: The info keys taken from the result rows (set by the subclass).
+    info_layout: InfoLayout
 
     # subclass state (allocated by the subclass's __init__)
     _modes: NDArray[np.int64]
     _status: NDArray[np.int64]
     _res: NDArray[np.float64]
     _final_res: NDArray[np.float64]
+    _x0: NDArray[np.float64]  # each episode's start x [m] (the origin of a distance key)
 
     def _init_common(
         self,
@@ -122,9 +169,14 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
     def _prepare_kernels(self) -> None:
         """Set what :meth:`_kernel_args` needs besides the arrays (compiled functions)."""
 
-    def _start_env(self, i: int, gen: np.random.Generator, options: dict[str, Any]) -> None:
+    def _start_env(
+        self, i: int, gen: np.random.Generator, options: dict[str, Any], predrawn: bool
+    ) -> None:
         """Start an episode in environment ``i`` (its row of ``_res`` gets the reset's values)
-        and draw the random parts of its next episode start from ``gen``."""
+        and draw the random parts of its next episode start from ``gen``. ``predrawn``: the
+        random parts of this start are the ones drawn ahead from the same generator (the next
+        draws of a generator that goes on), else they are drawn from ``gen`` now (a new seed).
+        """
         raise NotImplementedError
 
     def _draw_next_env(self, i: int, gen: np.random.Generator) -> None:
@@ -154,9 +206,44 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         stepped: NDArray[np.bool_],
         started: NDArray[np.bool_],
     ) -> dict[str, Any]:
-        """Gymnasium's dict of arrays of the step info of the environments ``stepped`` and
-        the reset info of those ``started``, from result rows ``res`` (a fresh copy)."""
-        raise NotImplementedError
+        """Gymnasium's dict of arrays (with ``_key`` masks) of the step info of the
+        environments ``stepped`` and the reset info of those ``started``, from their result
+        rows ``res`` (:attr:`info_layout`; the arrays are fresh, one compiled pass).
+
+        Keys of both kinds take the row of either (the kernels write the reset's values,
+        e.g. time 0, into the same entries); keys of one kind only are present if an
+        environment is of that kind and masked to it; absent entries are 0 (None for
+        ``status``), as :class:`gymnasium.vector.SyncVectorEnv` does.
+        """
+        lay = self.info_layout
+        n = self.num_envs
+        vals = np.empty((len(lay.names), n))
+        masks = np.empty((len(lay.names) + 1, n), dtype=np.bool_)
+        n_present = self._info_kernel(
+            res, lay.cols, lay.groups, lay.distance_col, self._x0, stepped, started, vals, masks
+        )
+        if n_present == 0:
+            return {}
+        st = _STATUS_ARRAY[status]
+        any_started = bool(started.any())
+        if any_started:
+            st[started] = "running"
+        if n_present < n:
+            st[~masks[0]] = None
+        info: dict[str, Any] = {"status": st}
+        a, b = lay.a, lay.b
+        info.update(zip(lay.names[:a], vals[:a], strict=True))
+        info.update(zip(lay.mask_names[: a + 1], masks[: a + 1], strict=True))
+        if stepped.any():
+            info.update(zip(lay.names[a:b], vals[a:b], strict=True))
+            info.update(zip(lay.mask_names[a + 1 : b + 1], masks[a + 1 : b + 1], strict=True))
+        if any_started:
+            info.update(zip(lay.names[b:], vals[b:], strict=True))
+            info.update(zip(lay.mask_names[b + 1 :], masks[b + 1 :], strict=True))
+        for key in lay.int_keys:
+            if key in info:
+                info[key] = info[key].astype(np.int64)
+        return info
 
     def _on_started(self, idx: NDArray[np.intp], res: NDArray[np.float64]) -> None:
         """Environments ``idx`` started an episode inside the step (result rows ``res``)."""
@@ -173,6 +260,15 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         self._modes[:] = saved
         self._kernel = fast_entry(kernel, args)
         self._args = args
+        lay = self.info_layout
+        none = np.zeros(self.num_envs, dtype=np.bool_)
+        info_args = (
+            self._res, lay.cols, lay.groups, lay.distance_col, self._x0, none, none,
+            np.empty((len(lay.names), self.num_envs)),
+            np.empty((len(lay.names) + 1, self.num_envs), dtype=np.bool_),
+        )  # fmt: skip
+        info_arrays(*info_args)
+        self._info_kernel = fast_entry(info_arrays, info_args)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -185,13 +281,15 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         self._bind_kernels()
 
     # ------------------------------------------------------------------ seeding
-    def _generator(self, i: int, seed: int | None) -> np.random.Generator:
-        """Environment i's Generator, seeded as ``gym.Env.reset(seed=seed)`` seeds np_random."""
+    def _generator(self, i: int, seed: int | None) -> tuple[np.random.Generator, bool]:
+        """Environment i's Generator, seeded as ``gym.Env.reset(seed=seed)`` seeds np_random,
+        and whether it goes on (not seeded now, so its next start is already drawn)."""
         gen = self._gens[i]
         if seed is not None or gen is None:
             gen, _ = seeding.np_random(seed)
             self._gens[i] = gen
-        return gen
+            return gen, False
+        return gen, True
 
     def _draw_next(self, indices: Any) -> None:
         """Draw the next episode starts of environments ``indices``."""
@@ -249,7 +347,8 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         opts = dict(options or {})
         mask = self._reset_mask(opts.pop("reset_mask", None))
         for i in np.flatnonzero(mask).tolist():
-            self._start_env(i, self._generator(i, seeds[i]), opts)
+            gen, goes_on = self._generator(i, seeds[i])
+            self._start_env(i, gen, opts, goes_on)
         self._autoreset[mask] = False
         self._started = True
         res = self._res.copy()
@@ -268,8 +367,8 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         self._kernel(*self._args)
         status = self._status.copy()
         res = self._res.copy()
-        terminated = (status == CRASHED) | (status == NONFINITE)
-        truncated = status == TIME_LIMIT
+        terminated = _TERMINATED[status]
+        truncated = _TRUNCATED[status]
         ended = terminated | truncated
         reward = self._rewards(res)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
@@ -323,25 +422,6 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         if a.size and (a.min() < 0 or a.max() > n_actions - 1):
             raise ValueError(f"actions = {a}: every action must be in [0, {n_actions})")
         return a
-
-    def _info_status(
-        self,
-        res: NDArray[np.float64],
-        status: NDArray[np.int64],
-        stepped: NDArray[np.bool_],
-        started: NDArray[np.bool_],
-    ) -> tuple[dict[str, Any], NDArray[np.float64], NDArray[np.bool_]]:
-        """The info's ``status`` entry, the rows ``res`` with absent rows zeroed (as
-        :class:`gymnasium.vector.SyncVectorEnv` fills absent entries) and the present mask."""
-        info: dict[str, Any] = {}
-        present = stepped | started
-        vals = res if present.all() else np.where(present[:, None], res, 0.0)
-        st = _STATUS_ARRAY[status]
-        st[started] = "running"
-        if not present.all():
-            st[~present] = None
-        info["status"], info["_status"] = st, present.copy()
-        return info, vals, present
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (no processes, no figures)."""

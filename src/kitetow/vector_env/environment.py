@@ -29,9 +29,10 @@ from kitetow.env import (
     reset_result,
 )
 from kitetow.physics.layout import N_OUT, N_STATE
-from kitetow.vector_env.base import CompiledVectorEnv
+from kitetow.vector_env.base import CompiledVectorEnv, InfoLayout
 from kitetow.vector_env.kernels import (
     BATCH_MIN_ENVS,
+    INFO_DISTANCE,
     MODE_IDLE,
     vector_step,
     vector_step_batch,
@@ -41,9 +42,15 @@ from kitetow.wind import WindSource
 _RESET_KEYS = dict(RESET_INFO_FLOATS)
 _STEP_KEYS = dict(STEP_INFO_FLOATS)
 # info keys of steps and resets alike, of steps only, of resets only (name, V_* entry)
-_COMMON_KEYS = tuple((k, j) for k, j in STEP_INFO_FLOATS if k in _RESET_KEYS)
-_STEP_ONLY_KEYS = tuple((k, j) for k, j in STEP_INFO_FLOATS if k not in _RESET_KEYS)
-_RESET_ONLY_KEYS = tuple((k, j) for k, j in RESET_INFO_FLOATS if k not in _STEP_KEYS)
+# info keys of steps and resets alike, of steps only, of resets only (name, V_* entry); the
+# step's physics_steps (an int) and the distance travelled since the episode's start x
+_INFO_LAYOUT = InfoLayout(
+    [("distance", INFO_DISTANCE), *((k, j) for k, j in STEP_INFO_FLOATS if k in _RESET_KEYS)],
+    [*((k, j) for k, j in STEP_INFO_FLOATS if k not in _RESET_KEYS), ("physics_steps", V_N_STEPS)],
+    [(k, j) for k, j in RESET_INFO_FLOATS if k not in _STEP_KEYS],
+    distance_col=V_VX,
+    int_keys=("physics_steps",),
+)
 
 
 # ----------------------------------------------------------------------------- the env
@@ -75,7 +82,8 @@ class KiteTowVectorEnv(CompiledVectorEnv):
     env_id = "kitetow/KiteTow-v0"
     final_info_keys = ("status", "distance", "time", "vehicle_x", "vehicle_y", "reward_crash")
     reset_info_keys = frozenset(k for k, _ in RESET_INFO_FLOATS) | {"status", "distance"}
-    _unpicklable = ("_integrator", "_kernel", "_hooks", "_wind_kernel", "_args")
+    info_layout = _INFO_LAYOUT
+    _unpicklable = ("_integrator", "_kernel", "_hooks", "_wind_kernel", "_args", "_info_kernel")
 
     def __init__(
         self,
@@ -142,7 +150,6 @@ class KiteTowVectorEnv(CompiledVectorEnv):
         self._wrng = seed_states(0, n).copy()
         self._next_rng = self._wrng.copy()
         self._x0 = np.zeros(n)
-        self._final_x0 = np.zeros(n)
         # the wind data as given (numba's parallel loop takes no tuples of floats, so not
         # physics.batch.batch_wind_data; the trainer's batch rounds do the same)
         self._wdata = tuple(setup.wind.data)
@@ -197,11 +204,13 @@ class KiteTowVectorEnv(CompiledVectorEnv):
         return self._ctrl.copy()
 
     # ------------------------------------------------------------------ hooks of the base
-    def _start_env(self, i: int, gen: np.random.Generator, options: dict[str, Any]) -> None:
+    def _start_env(
+        self, i: int, gen: np.random.Generator, options: dict[str, Any], predrawn: bool
+    ) -> None:
         """Environment i's episode start (``options``: ``x0``, ``y0`` [m], ``alpha0_deg``,
         ``psi0_deg``, ``wind_time_offset`` [s], as :meth:`kitetow.env.KiteTowEnv.reset`)."""
         st = self._setup
-        self._wrng[i] = kernel_stream(gen)
+        self._wrng[i] = self._next_rng[i] if predrawn else kernel_stream(gen)
         x0, y0 = st.start_episode(self._s[i], self._wrng[i], options)
         reset_result(
             self._s[i], self._ctrl[i], x0, y0, st.phys, st.task, st.fb, self._feats[i],
@@ -243,41 +252,6 @@ class KiteTowVectorEnv(CompiledVectorEnv):
         if not np.all(np.isfinite(a)):
             raise ValueError("actions: every (alpha, psi) target must be finite [rad]")
         self._acts[:] = a
-
-    # ------------------------------------------------------------------ info dictionaries
-    def _info(
-        self,
-        res: NDArray[np.float64],
-        status: NDArray[np.int64],
-        stepped: NDArray[np.bool_],
-        started: NDArray[np.bool_],
-    ) -> dict[str, Any]:
-        """Gymnasium's dict of arrays (with ``_key`` masks) of the step info of the
-        environments ``stepped`` and the reset info of those ``started``, from their result
-        rows ``res`` (a fresh copy; its columns become the arrays).
-
-        Keys of both kinds take the row of either (the kernels write the reset's values,
-        e.g. time 0, into the same entries); keys of one kind only are masked to it; absent
-        entries are 0 (None for ``status``), as :class:`gymnasium.vector.SyncVectorEnv` does.
-        """
-        if not (stepped | started).any():
-            return {}
-        info, vals, present = self._info_status(res, status, stepped, started)
-        dist = vals[:, V_VX] - self._x0
-        if not present.all():
-            dist[~present] = 0.0
-        info["distance"], info["_distance"] = dist, present.copy()
-        for key, j in _COMMON_KEYS:
-            info[key], info["_" + key] = vals[:, j], present.copy()
-        if stepped.any():
-            for key, j in _STEP_ONLY_KEYS:
-                info[key], info["_" + key] = vals[:, j], stepped.copy()
-            info["physics_steps"] = vals[:, V_N_STEPS].astype(np.int64)
-            info["_physics_steps"] = stepped.copy()
-        if started.any():
-            for key, j in _RESET_ONLY_KEYS:
-                info[key], info["_" + key] = vals[:, j], started.copy()
-        return info
 
     def __repr__(self) -> str:
         return (

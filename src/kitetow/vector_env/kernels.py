@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numba import prange
 
-from kitetow._jit import njit_callee, njit_parallel
+from kitetow._jit import njit, njit_callee, njit_parallel
 from kitetow.env import (
     reset_result,
     set_controls,
@@ -283,3 +283,50 @@ def pump_vector_step(
                     final_res[i, j] = res[i, j]
                 _pump_restart(i, env_s, env_g, pp, alpha, psi, start, env_rng, next_rng,
                               next_start, outs, gp, low, high, tk, res)  # fmt: skip
+
+
+INFO_PRESENT = 0  # an info key of steps and resets: masked to the environments of either
+INFO_STEPPED = 1  # of steps only
+INFO_STARTED = 2  # of resets only
+INFO_DISTANCE = -1  # the column code of the distance: column ``distance_col`` minus ``x0``
+
+
+@njit
+def info_arrays(
+    res: np.ndarray,
+    cols: np.ndarray,
+    groups: np.ndarray,
+    distance_col: int,
+    x0: np.ndarray,
+    stepped: np.ndarray,
+    started: np.ndarray,
+    vals: np.ndarray,
+    masks: np.ndarray,
+) -> int:
+    """The arrays of a vector env's info dict in one pass over the result rows ``res``.
+
+    Info key k (row k of ``vals`` (K, N), row k + 1 of ``masks`` (K + 1, N)) is column
+    ``cols[k]`` of ``res`` (``INFO_DISTANCE``: column ``distance_col`` minus ``x0``) for the
+    environments present (``stepped`` or ``started``), 0 for the absent ones (as
+    :class:`gymnasium.vector.SyncVectorEnv` fills them); its mask is the present, stepped or
+    started environments by ``groups[k]``. ``masks[0]`` is the present mask (of ``status``).
+    Returns the number of environments present.
+    """
+    n_present = 0
+    for i in range(res.shape[0]):
+        st = stepped[i]
+        sa = started[i]
+        present = st or sa
+        n_present += present
+        masks[0, i] = present
+        for k in range(cols.shape[0]):
+            j = cols[k]
+            if not present:
+                vals[k, i] = 0.0
+            elif j == INFO_DISTANCE:
+                vals[k, i] = res[i, distance_col] - x0[i]
+            else:
+                vals[k, i] = res[i, j]
+            g = groups[k]
+            masks[k + 1, i] = present if g == INFO_PRESENT else (st if g == INFO_STEPPED else sa)
+    return n_present

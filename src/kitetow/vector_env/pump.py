@@ -40,11 +40,13 @@ from kitetow.pump_env import (
     pump_env_reset,
 )
 from kitetow.rl.pump_trainer import N_G
-from kitetow.vector_env.base import CompiledVectorEnv
+from kitetow.vector_env.base import CompiledVectorEnv, InfoLayout
 from kitetow.vector_env.kernels import MODE_IDLE, pump_vector_step
 from kitetow.wind import WindSource
 
 _INFO_KEYS = ("status", *(k for k, _ in PUMP_INFO_FLOATS))
+# steps and resets have the same keys
+_INFO_LAYOUT = InfoLayout(PUMP_INFO_FLOATS)
 
 
 class KitePumpVectorEnv(CompiledVectorEnv):
@@ -69,7 +71,8 @@ class KitePumpVectorEnv(CompiledVectorEnv):
     env_id = "kitetow/KitePump-v0"
     final_info_keys = _INFO_KEYS
     reset_info_keys = frozenset(_INFO_KEYS)
-    _unpicklable = ("_step", "_kernel", "_args")
+    info_layout = _INFO_LAYOUT
+    _unpicklable = ("_step", "_kernel", "_args", "_info_kernel")
 
     def __init__(
         self,
@@ -106,6 +109,7 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         self._status = np.zeros(n, dtype=np.int64)
         self._res = np.zeros((n, N_PV))
         self._final_res = np.zeros((n, N_PV))
+        self._x0 = np.zeros(n)  # no distance key: the info layout does not read it
         self._wrng = seed_states(0, n).copy()
         self._next_rng = self._wrng.copy()
         self._next_start = np.zeros((n, 3))
@@ -147,13 +151,22 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         return self._s.copy()
 
     # ------------------------------------------------------------------ hooks of the base
-    def _start_env(self, i: int, gen: np.random.Generator, options: dict[str, Any]) -> None:
+    def _start_env(
+        self, i: int, gen: np.random.Generator, options: dict[str, Any], predrawn: bool
+    ) -> None:
         if options:
             raise ValueError(
                 f"options = {options!r}: {self.env_id} takes no reset options (only reset_mask)"
             )
-        t_range = float(self.wind.time_offset_range)
-        wrng, ia, ip, t0 = draw_start(gen, self.config, t_range)
+        if predrawn:
+            wrng = self._next_rng[i].copy()
+            ia, ip, t0 = (
+                int(self._next_start[i, 0]),
+                int(self._next_start[i, 1]),
+                float(self._next_start[i, 2]),
+            )
+        else:
+            wrng, ia, ip, t0 = draw_start(gen, self.config, float(self.wind.time_offset_range))
         self._wrng[i] = wrng
         pa = self._single.arrays
         start, gp, low, high, tk = self._single.kernel_constants
@@ -176,22 +189,6 @@ class KitePumpVectorEnv(CompiledVectorEnv):
 
     def _observations(self, res: NDArray[np.float64], final: bool) -> Any:
         return res[:, :N_PUMP_OBS].astype(np.float32)
-
-    def _info(
-        self,
-        res: NDArray[np.float64],
-        status: NDArray[np.int64],
-        stepped: NDArray[np.bool_],
-        started: NDArray[np.bool_],
-    ) -> dict[str, Any]:
-        """The info arrays: ``status`` and the float keys of
-        :data:`~kitetow.pump_env.PUMP_INFO_FLOATS` (steps and resets have the same keys)."""
-        if not (stepped | started).any():
-            return {}
-        info, vals, present = self._info_status(res, status, stepped, started)
-        for key, j in PUMP_INFO_FLOATS:
-            info[key], info["_" + key] = vals[:, j], present.copy()
-        return info
 
     def __repr__(self) -> str:
         return f"KitePumpVectorEnv(num_envs={self.num_envs})"
