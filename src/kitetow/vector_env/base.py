@@ -6,14 +6,17 @@ them with one call of a compiled kernel per step. This base class holds everythi
 not depend on the task: the checks of ``num_envs``, ``autoreset_mode`` and ``render_mode``,
 per-environment seeding (a numpy Generator per environment, seeded as a single env's
 ``np_random``), ``reset`` with Gymnasium's ``reset_mask``, the modes of the kernel's rows,
-Gymnasium's next-step and same-step autoreset bookkeeping, ``final_obs`` / ``final_info``,
-the status entry of the info dicts, and pickling (the compiled entry points are bound again).
+Gymnasium's next-step and same-step autoreset bookkeeping, the rewards, flags and info dicts
+(filled after the step kernel by a second compiled pass, :func:`~.kernels.step_arrays`),
+``final_obs`` / ``final_info``, and pickling (the compiled entry points are bound again).
 
 A subclass allocates ``_modes``, ``_status``, ``_res`` and ``_final_res`` (one result row per
 environment: the kernel writes each step's and each restart's values there, and the last
-values of an ended episode into ``_final_res`` in same-step mode) and implements the hooks
-below (``_kernel_function``, ``_kernel_args``, ``_start_env``, ``_draw_next_env``,
-``_set_actions``, ``_rewards``, ``_observations``, ``_info``).
+values of an ended episode into ``_final_res`` in same-step mode), ``_x0`` and ``_final_x0``;
+it sets :attr:`~CompiledVectorEnv.info_layout` (the info keys' result columns) and
+:attr:`~CompiledVectorEnv.reward_cols`, and implements the hooks below
+(``_kernel_function``, ``_kernel_args``, ``_start_env``, ``_draw_next_env``,
+``_set_actions``, ``_observations``).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from kitetow._jit import fast_entry
-from kitetow.physics.layout import CRASHED, NONFINITE, STATUS_NAMES, TIME_LIMIT
+from kitetow.physics.layout import STATUS_NAMES
 from kitetow.vector_env.kernels import (
     INFO_PRESENT,
     INFO_STARTED,
@@ -38,12 +41,12 @@ from kitetow.vector_env.kernels import (
     MODE_RESET,
     MODE_STEP,
     info_arrays,
+    step_arrays,
 )
 
 _STATUS_ARRAY = np.array([STATUS_NAMES[k] for k in sorted(STATUS_NAMES)], dtype=object)
-# terminated[status] (a crash or a non-finite state) and truncated[status] (the time limit)
-_TERMINATED = np.array([k in (CRASHED, NONFINITE) for k in sorted(STATUS_NAMES)])
-_TRUNCATED = np.array([k == TIME_LIMIT for k in sorted(STATUS_NAMES)])
+# a step writes the autoreset flags into the modes as they are
+assert (MODE_STEP, MODE_RESET) == (False, True)
 
 
 class InfoLayout:
@@ -51,8 +54,9 @@ class InfoLayout:
 
     ``present``, ``stepped``, ``started``: (name, column) of the keys of steps and resets, of
     steps only, of resets only; the column :data:`~kitetow.vector_env.kernels.INFO_DISTANCE` is the result column
-    ``distance_col`` minus the episode's start x (``distance``). ``int_keys``: keys given as
-    int64 (the rest are float64). Besides these every info has ``status``.
+    ``distance_col`` minus the episode's start x (``distance``), which a started episode takes
+    from the result column ``x0_col`` (-1: no start x). ``int_keys``: keys given as int64 (the
+    rest are float64). Besides these every info has ``status``.
     """
 
     def __init__(
@@ -62,6 +66,7 @@ class InfoLayout:
         started: Sequence[tuple[str, int]] = (),
         *,
         distance_col: int = 0,
+        x0_col: int = -1,
         int_keys: Sequence[str] = (),
     ) -> None:
         keys = [*present, *stepped, *started]
@@ -71,9 +76,17 @@ class InfoLayout:
         groups = [INFO_PRESENT] * len(present) + [INFO_STEPPED] * len(stepped)
         self.groups = np.array(groups + [INFO_STARTED] * len(started), dtype=np.int64)
         self.distance_col = int(distance_col)
+        self.x0_col = int(x0_col)
         self.int_keys = tuple(int_keys)
         #: value rows of the three groups: [0, a), [a, b), [b, len(names))
         self.a, self.b = len(present), len(present) + len(stepped)
+        a, b = self.a, self.b
+        # the names of the rows an info holds: (values, masks) with every group, without the
+        # started group (the rows zipped with these end early), the present group alone
+        self.with_all = (self.names, self.mask_names)
+        self.without_started = (self.names[:b], self.mask_names[: b + 1])
+        self.present_only = (self.names[:a], self.mask_names[: a + 1])
+        self.started_only = (self.names[b:], self.mask_names[b + 1 :])
 
     def __repr__(self) -> str:
         return f"InfoLayout({self.names!r})"
@@ -110,9 +123,11 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
     #: ``"discrete"`` (integer actions) or ``"box"`` (float rows), set by the subclass.
     action_mode: str = "discrete"
     #: Attributes holding compiled functions (dropped when pickled, bound again after).
-    _unpicklable: tuple[str, ...] = ("_kernel", "_args", "_info_kernel")
+    _unpicklable: tuple[str, ...] = ("_kernel", "_args", "_info_kernel", "_step_kernel")
     #: The info keys taken from the result rows (set by the subclass).
     info_layout: InfoLayout
+    #: The result columns whose sum is the reward (set by the subclass).
+    reward_cols: NDArray[np.int64]
 
     # subclass state (allocated by the subclass's __init__)
     _modes: NDArray[np.int64]
@@ -120,6 +135,7 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
     _res: NDArray[np.float64]
     _final_res: NDArray[np.float64]
     _x0: NDArray[np.float64]  # each episode's start x [m] (the origin of a distance key)
+    _final_x0: NDArray[np.float64]  # the start x of the episode that ended in the step [m]
 
     def _init_common(
         self,
@@ -187,10 +203,6 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         """Check the batch of actions and write it into the kernel's action buffer."""
         raise NotImplementedError
 
-    def _rewards(self, res: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The rewards of result rows ``res``."""
-        raise NotImplementedError
-
     def _observations(self, res: NDArray[np.float64], final: bool) -> Any:
         """The batched observations of result rows ``res`` (``final``: of the ended episodes)."""
         raise NotImplementedError
@@ -205,10 +217,12 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         status: NDArray[np.int64],
         stepped: NDArray[np.bool_],
         started: NDArray[np.bool_],
+        x0: NDArray[np.float64] | None = None,
     ) -> dict[str, Any]:
         """Gymnasium's dict of arrays (with ``_key`` masks) of the step info of the
         environments ``stepped`` and the reset info of those ``started``, from their result
-        rows ``res`` (:attr:`info_layout`; the arrays are fresh, one compiled pass).
+        rows ``res`` (:attr:`info_layout`, one compiled pass; distances from the start x
+        ``x0``, default the current episodes').
 
         Keys of both kinds take the row of either (the kernels write the reset's values,
         e.g. time 0, into the same entries); keys of one kind only are present if an
@@ -216,37 +230,54 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         ``status``), as :class:`gymnasium.vector.SyncVectorEnv` does.
         """
         lay = self.info_layout
-        n = self.num_envs
-        vals = np.empty((len(lay.names), n))
-        masks = np.empty((len(lay.names) + 1, n), dtype=np.bool_)
+        k, n = len(lay.names), self.num_envs
+        vals, masks = np.empty((k, n)), np.empty((k + 1, n), dtype=np.bool_)
         n_present = self._info_kernel(
-            res, lay.cols, lay.groups, lay.distance_col, self._x0, stepped, started, vals, masks
-        )
+            res, lay.cols, lay.groups, lay.distance_col, self._x0 if x0 is None else x0,
+            stepped, started, vals, masks,
+        )  # fmt: skip
+        return self._info_dict(
+            status, list(vals), list(masks), n_present, bool(stepped.any()), started,
+            bool(started.any()),
+        )  # fmt: skip
+
+    def _info_dict(
+        self,
+        status: NDArray[np.int64],
+        vals: list[NDArray[np.float64]],
+        masks: list[NDArray[np.bool_]],
+        n_present: int,
+        any_stepped: bool,
+        started: NDArray[np.bool_],
+        any_started: bool,
+    ) -> dict[str, Any]:
+        """The info dict of the filled rows of the value and mask blocks (a kind's keys only
+        if an environment of that kind is present)."""
         if n_present == 0:
             return {}
         st = _STATUS_ARRAY[status]
-        any_started = bool(started.any())
         if any_started:
             st[started] = "running"
-        if n_present < n:
+        if n_present < self.num_envs:
             st[~masks[0]] = None
+        lay = self.info_layout
         info: dict[str, Any] = {"status": st}
-        a, b = lay.a, lay.b
-        info.update(zip(lay.names[:a], vals[:a], strict=True))
-        info.update(zip(lay.mask_names[: a + 1], masks[: a + 1], strict=True))
-        if stepped.any():
-            info.update(zip(lay.names[a:b], vals[a:b], strict=True))
-            info.update(zip(lay.mask_names[a + 1 : b + 1], masks[a + 1 : b + 1], strict=True))
-        if any_started:
-            info.update(zip(lay.names[b:], vals[b:], strict=True))
-            info.update(zip(lay.mask_names[b + 1 :], masks[b + 1 :], strict=True))
+        if any_stepped:
+            names, mask_names = lay.with_all if any_started else lay.without_started
+            info.update(zip(names, vals))  # noqa: B905 (the rows of the groups left out end it)
+            info.update(zip(mask_names, masks))  # noqa: B905
+        else:
+            names, mask_names = lay.present_only
+            info.update(zip(names, vals))  # noqa: B905
+            info.update(zip(mask_names, masks))  # noqa: B905
+            if any_started:
+                names, mask_names = lay.started_only
+                info.update(zip(names, vals[lay.b :], strict=True))
+                info.update(zip(mask_names, masks[lay.b + 1 :], strict=True))
         for key in lay.int_keys:
             if key in info:
                 info[key] = info[key].astype(np.int64)
         return info
-
-    def _on_started(self, idx: NDArray[np.intp], res: NDArray[np.float64]) -> None:
-        """Environments ``idx`` started an episode inside the step (result rows ``res``)."""
 
     # ------------------------------------------------------------------ kernels, pickling
     def _bind_kernels(self) -> None:
@@ -269,6 +300,15 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         )  # fmt: skip
         info_arrays(*info_args)
         self._info_kernel = fast_entry(info_arrays, info_args)
+        k = len(lay.names)
+        step_args = (
+            self._res, self._status, self._modes, False, self._final_res, self.reward_cols,
+            lay.x0_col, lay.cols, lay.groups, lay.distance_col, self._x0, self._final_x0.copy(),
+            self._autoreset.copy(), np.empty((k + 1, self.num_envs)),
+            np.empty((k + 4, self.num_envs), dtype=np.bool_),
+        )  # fmt: skip
+        step_arrays(*step_args)  # compiles (or loads); its writes go to scratch copies
+        self._step_kernel = fast_entry(step_arrays, step_args)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -351,51 +391,46 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
             self._start_env(i, gen, opts, goes_on)
         self._autoreset[mask] = False
         self._started = True
-        res = self._res.copy()
         none = np.zeros(self.num_envs, dtype=np.bool_)
-        return self._observations(res, False), self._info(res, self._status, none, mask)
+        return self._observations(self._res, False), self._info(self._res, self._status, none, mask)
 
     def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
-        """Advance every environment by one decision (one compiled call)."""
+        """Advance every environment by one decision (one compiled call), then fill the
+        rewards, flags and info arrays in a second (:func:`~kitetow.vector_env.kernels.step_arrays`)."""
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         self._set_actions(actions)
-        resetting = self._autoreset.copy()
-        modes = self._modes
-        modes[:] = MODE_STEP
-        modes[resetting] = MODE_RESET
+        self._modes[:] = self._autoreset  # MODE_RESET where the episode ended, else MODE_STEP
         self._kernel(*self._args)
-        status = self._status.copy()
-        res = self._res.copy()
-        terminated = _TERMINATED[status]
-        truncated = _TRUNCATED[status]
-        ended = terminated | truncated
-        reward = self._rewards(res)
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            started = resetting
-            self._autoreset = ended
-            info_extra: dict[str, Any] = {}
-        else:
-            started = ended
-            info_extra = self._final_entries(status, ended)
-            if ended.any():  # the ended rows of res hold the new episode's start
-                reward[ended] = self._rewards(self._final_res[ended])
-        idx = np.flatnonzero(started)
-        if idx.size:
-            self._on_started(idx, res)
-        info = self._info(res, status, ~started, started)
-        info.update(info_extra)
-        if idx.size:
-            self._draw_next(idx.tolist())
-        return self._observations(res, False), reward, terminated, truncated, info
+        n = self.num_envs
+        lay = self.info_layout
+        same = self.autoreset_mode == AutoresetMode.SAME_STEP
+        k = len(lay.names)
+        floats = np.empty((k + 1, n))
+        bools = np.empty((k + 4, n), dtype=np.bool_)
+        n_started, n_ended = self._step_kernel(
+            self._res, self._status, self._modes, same, self._final_res, self.reward_cols,
+            lay.x0_col, lay.cols, lay.groups, lay.distance_col, self._x0, self._final_x0,
+            self._autoreset, floats, bools,
+        )  # fmt: skip
+        reward, *vals = floats
+        terminated, truncated, started, *masks = bools
+        status = self._status
+        info = self._info_dict(status, vals, masks, n, n_started < n, started, n_started > 0)
+        if same and n_ended:
+            info.update(self._final_entries(status, terminated | truncated))
+        obs = self._observations(self._res, False)
+        if n_started:
+            self._draw_next(np.flatnonzero(started).tolist())
+        return obs, reward, terminated, truncated, info
 
     def _final_entries(self, status: NDArray[np.int64], ended: NDArray[np.bool_]) -> dict[str, Any]:
         """``final_obs`` and ``final_info`` (with masks) of the episodes that ended this step."""
         if not ended.any():
             return {}
-        final = self._final_res.copy()
+        final = self._final_res
         none = np.zeros(self.num_envs, dtype=np.bool_)
-        final_info = self._info(final, status, ended, none)
+        final_info = self._info(final, status, ended, none, self._final_x0)
         fobs = np.full(self.num_envs, None, dtype=object)
         obs_f = self._observations(final, True)
         for i in np.flatnonzero(ended).tolist():

@@ -49,6 +49,7 @@ _INFO_LAYOUT = InfoLayout(
     [*((k, j) for k, j in STEP_INFO_FLOATS if k not in _RESET_KEYS), ("physics_steps", V_N_STEPS)],
     [(k, j) for k, j in RESET_INFO_FLOATS if k not in _STEP_KEYS],
     distance_col=V_VX,
+    x0_col=V_X0,
     int_keys=("physics_steps",),
 )
 
@@ -83,7 +84,11 @@ class KiteTowVectorEnv(CompiledVectorEnv):
     final_info_keys = ("status", "distance", "time", "vehicle_x", "vehicle_y", "reward_crash")
     reset_info_keys = frozenset(k for k, _ in RESET_INFO_FLOATS) | {"status", "distance"}
     info_layout = _INFO_LAYOUT
-    _unpicklable = ("_integrator", "_kernel", "_hooks", "_wind_kernel", "_args", "_info_kernel")
+    reward_cols = np.array([V_REWARD, V_PENALTY], dtype=np.int64)
+    _unpicklable = (
+        "_integrator", "_kernel", "_hooks", "_wind_kernel", "_args", "_info_kernel",
+        "_step_kernel",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -150,6 +155,7 @@ class KiteTowVectorEnv(CompiledVectorEnv):
         self._wrng = seed_states(0, n).copy()
         self._next_rng = self._wrng.copy()
         self._x0 = np.zeros(n)
+        self._final_x0 = np.zeros(n)
         # the wind data as given (numba's parallel loop takes no tuples of floats, so not
         # physics.batch.batch_wind_data; the trainer's batch rounds do the same)
         self._wdata = tuple(setup.wind.data)
@@ -221,12 +227,6 @@ class KiteTowVectorEnv(CompiledVectorEnv):
 
     def _draw_next_env(self, i: int, gen: np.random.Generator) -> None:
         self._next_rng[i] = kernel_stream(gen)
-
-    def _rewards(self, res: NDArray[np.float64]) -> NDArray[np.float64]:
-        return res[:, V_REWARD] + res[:, V_PENALTY]
-
-    def _on_started(self, idx: NDArray[np.intp], res: NDArray[np.float64]) -> None:
-        self._x0[idx] = res[idx, V_X0]
 
     def _observations(self, res: NDArray[np.float64], final: bool) -> Any:
         if self.observation_mode == "discrete":

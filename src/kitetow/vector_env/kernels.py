@@ -22,8 +22,11 @@ from kitetow.env import (
 from kitetow.physics.batch import BATCH_LANES, integrate_interval_batch
 from kitetow.physics.decision import integrate_interval
 from kitetow.physics.layout import (
+    CRASHED,
+    NONFINITE,
     P_N_SUB,
     RUNNING,
+    TIME_LIMIT,
 )
 from kitetow.pump_env import pump_env_reset, pump_env_step
 from kitetow.rl.episode import reset_env
@@ -291,6 +294,38 @@ INFO_STARTED = 2  # of resets only
 INFO_DISTANCE = -1  # the column code of the distance: column ``distance_col`` minus ``x0``
 
 
+@njit_callee
+def _info_row(
+    i: int,
+    res: np.ndarray,
+    cols: np.ndarray,
+    groups: np.ndarray,
+    distance_col: int,
+    x0: np.ndarray,
+    stepped: bool,
+    started: bool,
+    vals: np.ndarray,
+    masks: np.ndarray,
+) -> bool:
+    """Column ``i`` of the info blocks ``vals``, ``masks`` (see :func:`info_arrays`); returns
+    whether environment ``i`` is present."""
+    present = stepped or started
+    masks[0, i] = present
+    for k in range(cols.shape[0]):
+        j = cols[k]
+        if not present:
+            vals[k, i] = 0.0
+        elif j == INFO_DISTANCE:
+            vals[k, i] = res[i, distance_col] - x0[i]
+        else:
+            vals[k, i] = res[i, j]
+        g = groups[k]
+        masks[k + 1, i] = (
+            present if g == INFO_PRESENT else (stepped if g == INFO_STEPPED else started)
+        )
+    return present
+
+
 @njit
 def info_arrays(
     res: np.ndarray,
@@ -314,19 +349,69 @@ def info_arrays(
     """
     n_present = 0
     for i in range(res.shape[0]):
-        st = stepped[i]
-        sa = started[i]
-        present = st or sa
-        n_present += present
-        masks[0, i] = present
-        for k in range(cols.shape[0]):
-            j = cols[k]
-            if not present:
-                vals[k, i] = 0.0
-            elif j == INFO_DISTANCE:
-                vals[k, i] = res[i, distance_col] - x0[i]
-            else:
-                vals[k, i] = res[i, j]
-            g = groups[k]
-            masks[k + 1, i] = present if g == INFO_PRESENT else (st if g == INFO_STEPPED else sa)
+        n_present += _info_row(
+            i, res, cols, groups, distance_col, x0, stepped[i], started[i], vals, masks
+        )
     return n_present
+
+
+@njit
+def step_arrays(
+    res: np.ndarray,
+    status: np.ndarray,
+    modes: np.ndarray,
+    same_step: bool,
+    final_res: np.ndarray,
+    reward_cols: np.ndarray,
+    x0_col: int,
+    cols: np.ndarray,
+    groups: np.ndarray,
+    distance_col: int,
+    x0: np.ndarray,
+    final_x0: np.ndarray,
+    autoreset: np.ndarray,
+    floats: np.ndarray,
+    bools: np.ndarray,
+) -> tuple[int, int]:
+    """What a vector env's ``step`` returns besides the observations, after its step kernel.
+
+    Environment i: ``bools[0, i]`` terminated (crashed or non-finite), ``bools[1, i]``
+    truncated (time limit), ``bools[2, i]`` started an episode in this step (``modes[i]`` was
+    MODE_RESET; with ``same_step``, it ended and restarted); ``floats[0, i]`` the reward, the
+    sum of the result columns ``reward_cols`` (of ``final_res``, the ended episode's last step,
+    for a same-step restart). A started environment's start x becomes ``res[i, x0_col]`` (none if
+    ``x0_col`` < 0), the old one kept in ``final_x0``; without ``same_step``, ``autoreset[i]``
+    = whether the episode ended (restart at the next step). The info blocks of
+    :func:`info_arrays` are ``floats[1:]`` and ``bools[3:]``, with the stepped environments
+    those not started. Returns (number started, number ended).
+    """
+    reward = floats[0]
+    vals = floats[1:]
+    flags = bools[:3]
+    masks = bools[3:]
+    n_started = 0
+    n_ended = 0
+    for i in range(res.shape[0]):
+        st = status[i]
+        term = (st == CRASHED) | (st == NONFINITE)
+        trunc = st == TIME_LIMIT
+        ended = term or trunc
+        flags[0, i] = term
+        flags[1, i] = trunc
+        started = ended if same_step else modes[i] == MODE_RESET
+        flags[2, i] = started
+        src = final_res if same_step and ended else res
+        r = src[i, reward_cols[0]]
+        for c in range(1, reward_cols.shape[0]):
+            r += src[i, reward_cols[c]]
+        reward[i] = r
+        if not same_step:
+            autoreset[i] = ended
+        if started:
+            n_started += 1
+            final_x0[i] = x0[i]
+            if x0_col >= 0:
+                x0[i] = res[i, x0_col]
+        n_ended += ended
+        _info_row(i, res, cols, groups, distance_col, x0, not started, started, vals, masks)
+    return n_started, n_ended

@@ -72,7 +72,8 @@ class KitePumpVectorEnv(CompiledVectorEnv):
     final_info_keys = _INFO_KEYS
     reset_info_keys = frozenset(_INFO_KEYS)
     info_layout = _INFO_LAYOUT
-    _unpicklable = ("_step", "_kernel", "_args", "_info_kernel")
+    reward_cols = np.array([PV_REWARD], dtype=np.int64)
+    _unpicklable = ("_step", "_kernel", "_args", "_info_kernel", "_step_kernel")
 
     def __init__(
         self,
@@ -110,6 +111,7 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         self._res = np.zeros((n, N_PV))
         self._final_res = np.zeros((n, N_PV))
         self._x0 = np.zeros(n)  # no distance key: the info layout does not read it
+        self._final_x0 = np.zeros(n)
         self._wrng = seed_states(0, n).copy()
         self._next_rng = self._wrng.copy()
         self._next_start = np.zeros((n, 3))
@@ -183,9 +185,6 @@ class KitePumpVectorEnv(CompiledVectorEnv):
 
     def _set_actions(self, actions: Any) -> None:
         self._acts[:] = self._check_discrete(actions, N_PUMP_ACTIONS)
-
-    def _rewards(self, res: NDArray[np.float64]) -> NDArray[np.float64]:
-        return res[:, PV_REWARD].copy()
 
     def _observations(self, res: NDArray[np.float64], final: bool) -> Any:
         return res[:, :N_PUMP_OBS].astype(np.float32)
