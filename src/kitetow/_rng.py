@@ -153,16 +153,34 @@ def normal_pair(s: NDArray[np.uint64]) -> tuple[float, float]:
 
 
 @njit
-def _stream_from_raw(raw: NDArray[np.uint64], out: NDArray[np.uint64]) -> None:
-    """``out`` = the kernel stream of the entropy words (low half, high half) of the two raw
-    64-bit outputs ``raw`` (the four uint32 draws ``integers(0, 2**32, size=4)`` of a PCG64
-    generator with no buffered half-word), spawn key (0,)."""
+def _streams_from_raw(raw: NDArray[np.uint64], out: NDArray[np.uint64]) -> None:
+    """``out[j]`` = the kernel stream of the entropy words (low half, high half) of the raw
+    64-bit outputs ``raw[2j]``, ``raw[2j + 1]`` (the four uint32 draws
+    ``integers(0, 2**32, size=4)`` of a PCG64 generator with no buffered half-word), spawn
+    key (0,)."""
     entropy = np.empty(5, dtype=np.uint64)
-    for k in range(2):
-        entropy[2 * k] = raw[k] & _M32
-        entropy[2 * k + 1] = raw[k] >> np.uint64(32)
     entropy[4] = 0  # the spawn key (0,)
-    seed_sequence_state(entropy, out)
+    for j in range(out.shape[0]):
+        for k in range(2):
+            entropy[2 * k] = raw[2 * j + k] & _M32
+            entropy[2 * k + 1] = raw[2 * j + k] >> np.uint64(32)
+        seed_sequence_state(entropy, out[j])
+
+
+def kernel_streams(generator: np.random.Generator, m: int) -> NDArray[np.uint64]:
+    """The next ``m`` kernel streams of ``generator``, shape (m, 4): the same as ``m`` calls of
+    :func:`kernel_stream` in a row, the generator advanced as by them."""
+    out = np.empty((m, STATE_SIZE), dtype=np.uint64)
+    bitgen = generator.bit_generator
+    if type(bitgen) is np.random.PCG64 and not bitgen.state["has_uint32"]:
+        _streams_from_raw(bitgen.random_raw(2 * m), out)
+        return out
+    for j in range(m):
+        entropy = np.empty(5, dtype=np.uint64)
+        entropy[:4] = generator.integers(0, 2**32, size=4, dtype=np.uint64)
+        entropy[4] = 0
+        seed_sequence_state(entropy, out[j])
+    return out
 
 
 def kernel_stream(generator: np.random.Generator) -> NDArray[np.uint64]:
@@ -172,21 +190,11 @@ def kernel_stream(generator: np.random.Generator) -> NDArray[np.uint64]:
     ``generator.integers(0, 2**32, size=4, dtype=np.uint64)`` and spawns one xoshiro256**
     state from them: the first spawned child of ``SeedSequence(entropy)``, i.e.
     ``seed_states(SeedSequence(entropy), 1)[0]``, computed by the compiled
-    :func:`seed_sequence_state` (numpy's SeedSequence costs ~50 us per episode
-    in Python).
+    :func:`seed_sequence_state` (numpy's SeedSequence costs ~50 us per episode in Python).
 
     For a PCG64 generator (gymnasium's) with no buffered 32-bit half-word, those four draws are
     the low and high halves of the next two raw outputs; they are taken as such
-    (``random_raw``, same values and the same advance of the generator, ~2 us instead of the
-    ~6 us of ``integers``). Any other generator or state goes through ``integers``.
+    (``random_raw``, same values and the same advance of the generator, ~4 us instead of the
+    ~9 us through ``integers``). Any other generator or state goes through ``integers``.
     """
-    words = np.empty(STATE_SIZE, dtype=np.uint64)
-    bitgen = generator.bit_generator
-    if type(bitgen) is np.random.PCG64 and not bitgen.state["has_uint32"]:
-        _stream_from_raw(bitgen.random_raw(2), words)
-        return words
-    entropy = np.empty(5, dtype=np.uint64)
-    entropy[:4] = generator.integers(0, 2**32, size=4, dtype=np.uint64)
-    entropy[4] = 0  # the spawn key (0,)
-    seed_sequence_state(entropy, words)
-    return words
+    return kernel_streams(generator, 1)[0]

@@ -16,9 +16,10 @@ number of threads.
 
 Environment i behaves as ``KiteTowEnv(...).reset(seed=seed + i)`` step for step: it owns a numpy
 Generator seeded like the single environment's ``np_random``, and every episode start takes a
-fresh kernel stream from it (:func:`kitetow.env.kernel_stream`), drawn in Python when the
-previous episode starts (so the compiled step can restart the environment by itself); a
-``reset()`` without a new seed starts from that pre-drawn stream as well.
+fresh kernel stream from it (:func:`kitetow.env.kernel_stream`). The streams are drawn ahead,
+16 at a time (:func:`kitetow._rng.kernel_streams`, the same streams in the same order), so
+the compiled step restarts an environment and takes its next stream by itself; a ``reset()``
+without a new seed takes the next one too.
 
 >>> import gymnasium as gym
 >>> import kitetow

@@ -32,6 +32,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from kitetow._jit import fast_entry
+from kitetow._rng import kernel_streams
 from kitetow.physics.layout import STATUS_NAMES
 from kitetow.vector_env.kernels import (
     INFO_PRESENT,
@@ -45,6 +46,7 @@ from kitetow.vector_env.kernels import (
 )
 
 _STATUS_ARRAY = np.array([STATUS_NAMES[k] for k in sorted(STATUS_NAMES)], dtype=object)
+_INT64 = np.dtype(np.int64)
 # a step writes the autoreset flags into the modes as they are
 assert (MODE_STEP, MODE_RESET) == (False, True)
 
@@ -128,6 +130,10 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
     info_layout: InfoLayout
     #: The result columns whose sum is the reward (set by the subclass).
     reward_cols: NDArray[np.int64]
+    #: Kernel streams drawn ahead per environment (0: the subclass draws each next start in
+    #: ``_draw_next_env``; M > 0: the episode starts take the streams of ``_streams`` in order,
+    #: M at a time from the environment's generator).
+    streams_ahead: int = 0
 
     # subclass state (allocated by the subclass's __init__)
     _modes: NDArray[np.int64]
@@ -136,6 +142,7 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
     _final_res: NDArray[np.float64]
     _x0: NDArray[np.float64]  # each episode's start x [m] (the origin of a distance key)
     _final_x0: NDArray[np.float64]  # the start x of the episode that ended in the step [m]
+    _next_rng: NDArray[np.uint64]  # the kernel stream of each environment's next episode
 
     def _init_common(
         self,
@@ -170,6 +177,8 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         self.observation_space = batch_space(single_observation_space, self.num_envs)
         self.action_space = batch_space(single_action_space, self.num_envs)
         self._gens: list[np.random.Generator | None] = [None] * self.num_envs
+        self._streams = np.zeros((self.num_envs, self.streams_ahead, 4), dtype=np.uint64)
+        self._stream_pos = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
         self._started = False
 
@@ -301,13 +310,14 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         info_arrays(*info_args)
         self._info_kernel = fast_entry(info_arrays, info_args)
         k = len(lay.names)
+        idle = np.full(self.num_envs, MODE_IDLE, dtype=np.int64)  # no environment starts
         step_args = (
-            self._res, self._status, self._modes, False, self._final_res, self.reward_cols,
-            lay.x0_col, lay.cols, lay.groups, lay.distance_col, self._x0, self._final_x0.copy(),
-            self._autoreset.copy(), np.empty((k + 1, self.num_envs)),
-            np.empty((k + 4, self.num_envs), dtype=np.bool_),
+            self._res, self._status, idle, False, self._final_res, self.reward_cols,
+            lay.x0_col, lay.cols, lay.groups, lay.distance_col, self._x0, self._final_x0,
+            self._autoreset.copy(), self._streams, self._stream_pos, self._next_rng,
+            np.empty((k + 1, self.num_envs)), np.empty((k + 4, self.num_envs), dtype=np.bool_),
         )  # fmt: skip
-        step_arrays(*step_args)  # compiles (or loads); its writes go to scratch copies
+        step_arrays(*step_args)  # compiles (or loads); writes only the scratch arrays
         self._step_kernel = fast_entry(step_arrays, step_args)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -330,6 +340,22 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
             self._gens[i] = gen
             return gen, False
         return gen, True
+
+    def _draw_streams(self, i: int) -> None:
+        """Draw environment i's next :attr:`streams_ahead` kernel streams from its generator."""
+        gen = self._gens[i]
+        assert gen is not None
+        self._streams[i] = kernel_streams(gen, self.streams_ahead)
+        self._stream_pos[i] = 0
+
+    def _take_stream(self, i: int) -> NDArray[np.uint64]:
+        """Environment i's next kernel stream of those drawn ahead (drawing more if none is
+        left)."""
+        if self._stream_pos[i] >= self.streams_ahead:
+            self._draw_streams(i)
+        k = int(self._stream_pos[i])
+        self._stream_pos[i] = k + 1
+        return self._streams[i, k].copy()
 
     def _draw_next(self, indices: Any) -> None:
         """Draw the next episode starts of environments ``indices``."""
@@ -408,10 +434,10 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         k = len(lay.names)
         floats = np.empty((k + 1, n))
         bools = np.empty((k + 4, n), dtype=np.bool_)
-        n_started, n_ended = self._step_kernel(
+        n_started, n_ended, n_used_up = self._step_kernel(
             self._res, self._status, self._modes, same, self._final_res, self.reward_cols,
             lay.x0_col, lay.cols, lay.groups, lay.distance_col, self._x0, self._final_x0,
-            self._autoreset, floats, bools,
+            self._autoreset, self._streams, self._stream_pos, self._next_rng, floats, bools,
         )  # fmt: skip
         reward, *vals = floats
         terminated, truncated, started, *masks = bools
@@ -420,7 +446,10 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         if same and n_ended:
             info.update(self._final_entries(status, terminated | truncated))
         obs = self._observations(self._res, False)
-        if n_started:
+        if n_used_up:
+            for i in np.flatnonzero(self._stream_pos >= self.streams_ahead).tolist():
+                self._draw_streams(i)
+        if n_started and not self.streams_ahead:
             self._draw_next(np.flatnonzero(started).tolist())
         return obs, reward, terminated, truncated, info
 
@@ -446,7 +475,11 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
     def _check_discrete(self, actions: Any, n_actions: int) -> NDArray[Any]:
         """``actions`` as an array of N integers in [0, n_actions), else a ``ValueError``."""
         n = self.num_envs
-        a = np.asarray(actions)
+        a = actions if type(actions) is np.ndarray else np.asarray(actions)
+        if a.dtype == _INT64 and a.shape == (n,):  # the usual case: one reduction for both ends
+            if a.view(np.uint64).max() > n_actions - 1:  # a negative one wraps to >= 2**63
+                raise ValueError(f"actions = {a}: every action must be in [0, {n_actions})")
+            return a
         if a.shape != (n,) or not (
             np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.bool_)
         ):

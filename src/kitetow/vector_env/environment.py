@@ -25,7 +25,6 @@ from kitetow.env import (
     V_VX,
     V_X0,
     EnvSetup,
-    kernel_stream,
     reset_result,
 )
 from kitetow.physics.layout import N_OUT, N_STATE
@@ -85,6 +84,7 @@ class KiteTowVectorEnv(CompiledVectorEnv):
     reset_info_keys = frozenset(k for k, _ in RESET_INFO_FLOATS) | {"status", "distance"}
     info_layout = _INFO_LAYOUT
     reward_cols = np.array([V_REWARD, V_PENALTY], dtype=np.int64)
+    streams_ahead = 16  # an environment's generator is drawn once per 16 episodes
     _unpicklable = (
         "_integrator", "_kernel", "_hooks", "_wind_kernel", "_args", "_info_kernel",
         "_step_kernel",
@@ -216,17 +216,19 @@ class KiteTowVectorEnv(CompiledVectorEnv):
         """Environment i's episode start (``options``: ``x0``, ``y0`` [m], ``alpha0_deg``,
         ``psi0_deg``, ``wind_time_offset`` [s], as :meth:`kitetow.env.KiteTowEnv.reset`)."""
         st = self._setup
-        self._wrng[i] = self._next_rng[i] if predrawn else kernel_stream(gen)
+        if not predrawn:  # a new generator: the streams drawn ahead were the old one's
+            self._draw_streams(i)
+        self._wrng[i] = self._next_rng[i] if predrawn else self._take_stream(i)
         x0, y0 = st.start_episode(self._s[i], self._wrng[i], options)
         reset_result(
             self._s[i], self._ctrl[i], x0, y0, st.phys, st.task, st.fb, self._feats[i],
             self._res[i],
         )  # fmt: skip
         self._x0[i] = x0
-        self._next_rng[i] = kernel_stream(gen)
+        self._next_rng[i] = self._take_stream(i)
 
     def _draw_next_env(self, i: int, gen: np.random.Generator) -> None:
-        self._next_rng[i] = kernel_stream(gen)
+        self._next_rng[i] = self._take_stream(i)
 
     def _observations(self, res: NDArray[np.float64], final: bool) -> Any:
         if self.observation_mode == "discrete":

@@ -370,9 +370,12 @@ def step_arrays(
     x0: np.ndarray,
     final_x0: np.ndarray,
     autoreset: np.ndarray,
+    streams: np.ndarray,
+    stream_pos: np.ndarray,
+    next_rng: np.ndarray,
     floats: np.ndarray,
     bools: np.ndarray,
-) -> tuple[int, int]:
+) -> tuple[int, int, int]:
     """What a vector env's ``step`` returns besides the observations, after its step kernel.
 
     Environment i: ``bools[0, i]`` terminated (crashed or non-finite), ``bools[1, i]``
@@ -383,14 +386,21 @@ def step_arrays(
     ``x0_col`` < 0), the old one kept in ``final_x0``; without ``same_step``, ``autoreset[i]``
     = whether the episode ended (restart at the next step). The info blocks of
     :func:`info_arrays` are ``floats[1:]`` and ``bools[3:]``, with the stepped environments
-    those not started. Returns (number started, number ended).
+    those not started.
+
+    ``streams`` (N, M, 4): each environment's kernel streams drawn ahead, the next at
+    ``stream_pos[i]``; a started environment takes it as its next episode's ``next_rng[i]``
+    (with M = 0 nothing is taken: the caller draws the next starts). Returns (number started,
+    number ended, number of environments whose drawn-ahead streams are used up).
     """
     reward = floats[0]
     vals = floats[1:]
     flags = bools[:3]
     masks = bools[3:]
+    n_ahead = streams.shape[1]
     n_started = 0
     n_ended = 0
+    n_used_up = 0
     for i in range(res.shape[0]):
         st = status[i]
         term = (st == CRASHED) | (st == NONFINITE)
@@ -412,6 +422,12 @@ def step_arrays(
             final_x0[i] = x0[i]
             if x0_col >= 0:
                 x0[i] = res[i, x0_col]
+            if n_ahead > 0:
+                k = stream_pos[i]
+                for j in range(next_rng.shape[1]):
+                    next_rng[i, j] = streams[i, k, j]
+                stream_pos[i] = k + 1
+                n_used_up += k + 1 == n_ahead
         n_ended += ended
         _info_row(i, res, cols, groups, distance_col, x0, not started, started, vals, masks)
-    return n_started, n_ended
+    return n_started, n_ended, n_used_up
