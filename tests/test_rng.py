@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from kitetow._rng import kernel_stream, seed_sequence_state
+from kitetow._rng import kernel_stream, kernel_streams, seed_sequence_state
 
 _WORD = st.integers(0, 2**32 - 1)
 
@@ -52,6 +52,20 @@ def test_kernel_stream_is_the_first_spawned_child() -> None:
         kernel_stream(mt),
         np.random.SeedSequence(entropy, spawn_key=(0,)).generate_state(4, np.uint64),
     )
+
+
+@pytest.mark.parametrize("half_word", [False, True])
+def test_kernel_streams_equal_kernel_stream_calls_in_a_row(half_word: bool) -> None:
+    """M streams drawn at once = M kernel_stream calls, and the generator goes on the same."""
+    gen, ref = np.random.default_rng(11), np.random.default_rng(11)
+    if half_word:  # a buffered 32-bit half: the draws go through integers
+        gen.integers(0, 2**32, dtype=np.uint32)
+        ref.integers(0, 2**32, dtype=np.uint32)
+    got = kernel_streams(gen, 16)
+    want = np.stack([kernel_stream(ref) for _ in range(16)])
+    np.testing.assert_array_equal(got, want)
+    assert got.shape == (16, 4)
+    assert gen.integers(0, 2**62) == ref.integers(0, 2**62)
 
 
 def test_seed_sequence_state_needs_a_full_pool() -> None:

@@ -23,7 +23,7 @@ The package has one job per module; every name is importable from :mod:`kitetow.
 
 from __future__ import annotations
 
-from kitetow._rng import kernel_stream
+from kitetow._rng import kernel_stream, kernel_streams
 from kitetow.env.environment import (
     KiteTowEnv,
 )
@@ -142,6 +142,7 @@ __all__ = [
     "box_features",
     "env_step",
     "kernel_stream",
+    "kernel_streams",
     "reset_result",
     "set_controls",
     "step_result",

@@ -17,7 +17,7 @@ number of threads.
 Environment i behaves as ``KiteTowEnv(...).reset(seed=seed + i)`` step for step: it owns a numpy
 Generator seeded like the single environment's ``np_random``, and every episode start takes a
 fresh kernel stream from it (:func:`kitetow.env.kernel_stream`). The streams are drawn ahead,
-16 at a time (:func:`kitetow._rng.kernel_streams`, the same streams in the same order), so
+16 at a time (:func:`kitetow.env.kernel_streams`, the same streams in the same order), so
 the compiled step restarts an environment and takes its next stream by itself; a ``reset()``
 without a new seed takes the next one too.
 
