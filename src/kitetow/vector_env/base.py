@@ -55,9 +55,9 @@ class InfoLayout:
     """The info keys of a task's vector env that come from its result rows.
 
     ``present``, ``stepped``, ``started``: (name, column) of the keys of steps and resets, of
-    steps only, of resets only; the column :data:`~kitetow.vector_env.kernels.INFO_DISTANCE` is the result column
-    ``distance_col`` minus the episode's start x (``distance``), which a started episode takes
-    from the result column ``x0_col`` (-1: no start x). ``int_keys``: keys given as int64 (the
+    steps only, of resets only; the column :data:`~kitetow.vector_env.kernels.INFO_DISTANCE`
+    is the result column ``distance_col`` minus the episode's start x (``distance``), which a
+    started episode takes from the result column ``x0_col`` (-1: no start x). ``int_keys``: keys given as int64 (the
     rest are float64). Besides these every info has ``status``.
     """
 
@@ -422,7 +422,7 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
 
     def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
         """Advance every environment by one decision (one compiled call), then fill the
-        rewards, flags and info arrays in a second (:func:`~kitetow.vector_env.kernels.step_arrays`)."""
+        rewards, flags and info arrays in a second (:func:`.kernels.step_arrays`)."""
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         self._set_actions(actions)
