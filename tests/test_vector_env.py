@@ -92,6 +92,30 @@ def test_seed_list_and_partial_reset_match_single_envs() -> None:
         vec.reset(options={"reset_mask": np.zeros(3, dtype=bool)})
 
 
+def test_many_short_episodes_match_single_envs() -> None:
+    """Episodes of 1 s (5 decisions): every environment starts more than the 16 episodes whose
+    kernel streams are drawn at once, so the draws ahead are used up and drawn again; the
+    starts still follow each single env's generator."""
+    vec = _compare(BATCH_MIN_ENVS + 1, 120, seed=8, duration=1.0)
+    assert vec.streams_ahead == 16
+
+
+def test_pickled_vector_env_goes_on_alike() -> None:
+    """A copy pickled in the middle of a run steps as the original, restarts included (the
+    kernel streams drawn ahead travel with it)."""
+    import pickle
+
+    vec = KiteTowVectorEnv(BATCH_MIN_ENVS + 1, duration=1.0)
+    vec.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(37):
+        vec.step(rng.integers(0, 9, size=vec.num_envs))
+    copy = pickle.loads(pickle.dumps(vec))
+    for k in range(90):
+        a = rng.integers(0, 9, size=vec.num_envs)
+        assert data_equivalence(vec.step(a), copy.step(a)), f"step {k}"
+
+
 def test_partial_reset_info_equals_sync_vector_env() -> None:
     """A reset of some environments only: absent entries as SyncVectorEnv fills them (status
     None, values 0, masks False), present ones equal, for both kernels."""
