@@ -40,7 +40,6 @@ from kitetow.wind import WindSource
 
 _RESET_KEYS = dict(RESET_INFO_FLOATS)
 _STEP_KEYS = dict(STEP_INFO_FLOATS)
-# info keys of steps and resets alike, of steps only, of resets only (name, V_* entry)
 # info keys of steps and resets alike, of steps only, of resets only (name, V_* entry); the
 # step's physics_steps (an int) and the distance travelled since the episode's start x
 _INFO_LAYOUT = InfoLayout(
