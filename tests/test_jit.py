@@ -100,6 +100,29 @@ def test_prune_cache_removes_only_stale_siblings(tmp_path: Path) -> None:
     assert not stale.exists()
 
 
+def test_openmp_spin_count_is_set_only_when_the_user_sets_nothing() -> None:
+    assert _jit._openmp_defaults({}) == {"GOMP_SPINCOUNT": _jit.GOMP_SPINS}
+    assert _jit._openmp_defaults({"GOMP_SPINCOUNT": "infinite"}) == {}
+    assert _jit._openmp_defaults({"OMP_WAIT_POLICY": "PASSIVE"}) == {}
+    assert _jit._openmp_defaults({"PATH": "/bin"}) == {"GOMP_SPINCOUNT": _jit.GOMP_SPINS}
+
+
+def test_the_kernels_module_sets_the_spin_count_in_a_fresh_process() -> None:
+    """kitetow._jit (imported before any kernel is compiled, so before libgomp loads)."""
+    import os
+    import subprocess
+    import sys
+
+    code = "import os, kitetow._jit; print(os.environ.get('GOMP_SPINCOUNT'))"
+    env = {k: v for k, v in os.environ.items() if k not in ("GOMP_SPINCOUNT", "OMP_WAIT_POLICY")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == _jit.GOMP_SPINS
+    env["OMP_WAIT_POLICY"] = "ACTIVE"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == "None"
+
+
 def test_vector_features_prefer_512_bits_only_with_avx512() -> None:
     avx512 = "+avx2,+avx512f,+fma"
     assert _jit._vector_features(avx512, None) == avx512 + ",-prefer-256-bit"

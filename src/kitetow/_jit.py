@@ -25,7 +25,7 @@ import os
 import shutil
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -248,6 +248,29 @@ def _configure_vectors() -> None:
 
 
 _configure_vectors()
+
+#: libgomp's spin count kitetow sets when the user sets neither it nor ``OMP_WAIT_POLICY``:
+#: about 50 us of spinning before a waiting thread sleeps (docs/physics.md, "Two threads").
+GOMP_SPINS = "3000"
+
+
+def _openmp_defaults(environ: Mapping[str, str]) -> dict[str, str]:
+    """The OpenMP variables to set in ``environ`` (the process environment) before numba's
+    OpenMP threading layer loads libgomp.
+
+    Between two parallel kernels (a trainer round, a vector-env step) the worker thread waits
+    for tens of microseconds. libgomp's default spins for about 5 ms: fine on an idle machine,
+    but a busy process on one of the cores turns that spinning into stolen time (the trainer at
+    0.3-0.5e5 decisions/s instead of 1.7e5 with sleeping threads); sleeping at once
+    (``OMP_WAIT_POLICY=PASSIVE``) costs a wake-up per kernel on an idle machine (1.6e5 instead
+    of 3.1e5). :data:`GOMP_SPINS` keeps the idle figure and gives 1.25e5 on the busy machine.
+    A value the user set for either variable wins (nothing is set)."""
+    if "GOMP_SPINCOUNT" in environ or "OMP_WAIT_POLICY" in environ:
+        return {}
+    return {"GOMP_SPINCOUNT": GOMP_SPINS}
+
+
+os.environ.update(_openmp_defaults(os.environ))
 
 #: Flags for every scalar kernel (physics step, wind samplers, RL updates).
 JIT_FLAGS: dict[str, Any] = {
