@@ -15,8 +15,8 @@ environment: the kernel writes each step's and each restart's values there, and 
 values of an ended episode into ``_final_res`` in same-step mode), ``_x0`` and ``_final_x0``;
 it sets :attr:`~CompiledVectorEnv.info_layout` (the info keys' result columns) and
 :attr:`~CompiledVectorEnv.reward_cols`, and implements the hooks below
-(``_kernel_function``, ``_kernel_args``, ``_start_env``, ``_draw_next_env``,
-``_set_actions``, ``_observations``).
+(``_kernel_function``, ``_kernel_args``, ``_start_env``, ``_set_actions``,
+``_observations``, and ``_draw_next_env`` when it draws no streams ahead).
 """
 
 from __future__ import annotations
@@ -205,7 +205,9 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
         raise NotImplementedError
 
     def _draw_next_env(self, i: int, gen: np.random.Generator) -> None:
-        """Draw the random parts of environment ``i``'s next episode start from ``gen``."""
+        """Draw the random parts of environment ``i``'s next episode start from ``gen`` (a
+        subclass with :attr:`streams_ahead` = 0; with M > 0 the starts take the streams drawn
+        ahead and this is never called)."""
         raise NotImplementedError
 
     def _set_actions(self, actions: Any) -> None:

@@ -84,10 +84,7 @@ class KiteTowVectorEnv(CompiledVectorEnv):
     info_layout = _INFO_LAYOUT
     reward_cols = np.array([V_REWARD, V_PENALTY], dtype=np.int64)
     streams_ahead = 16  # an environment's generator is drawn once per 16 episodes
-    _unpicklable = (
-        "_integrator", "_kernel", "_hooks", "_wind_kernel", "_args", "_info_kernel",
-        "_step_kernel",
-    )  # fmt: skip
+    _unpicklable = (*CompiledVectorEnv._unpicklable, "_integrator", "_hooks", "_wind_kernel")
 
     def __init__(
         self,
@@ -224,9 +221,6 @@ class KiteTowVectorEnv(CompiledVectorEnv):
             self._res[i],
         )  # fmt: skip
         self._x0[i] = x0
-        self._next_rng[i] = self._take_stream(i)
-
-    def _draw_next_env(self, i: int, gen: np.random.Generator) -> None:
         self._next_rng[i] = self._take_stream(i)
 
     def _observations(self, res: NDArray[np.float64], final: bool) -> Any:

@@ -73,7 +73,7 @@ class KitePumpVectorEnv(CompiledVectorEnv):
     reset_info_keys = frozenset(_INFO_KEYS)
     info_layout = _INFO_LAYOUT
     reward_cols = np.array([PV_REWARD], dtype=np.int64)
-    _unpicklable = ("_step", "_kernel", "_args", "_info_kernel", "_step_kernel")
+    _unpicklable = (*CompiledVectorEnv._unpicklable, "_step")
 
     def __init__(
         self,
