@@ -43,7 +43,8 @@ from kitetow.physics.layout import (
 )
 
 #: Environments advanced together by :func:`integrate_interval_batch` (the SIMD lanes; LLVM
-#: splits them into vectors of its preferred width, 4 doubles in a ymm register here).
+#: splits them into vectors of its preferred width: 8 doubles per zmm register with AVX-512,
+#: 4 per ymm register with AVX2, see ``kitetow._jit``).
 BATCH_LANES = 16
 
 # Rows of the batch kernel's structure-of-arrays scratch (one column per lane).
@@ -64,10 +65,13 @@ STAGE_ROWS = 80
 _N_ROWS = _R_STAGE + STAGE_ROWS
 
 
-# The two ways the batch kernel gets the wind, each a pair of compiled hooks (prefetch, lane
+# The three ways the batch kernel gets the wind, each a pair of compiled hooks (prefetch, lane
 # step) that the kernel receives as arguments, so the choice is made at compile time:
 # * fused: the wind sampler is inlined into the vectorised loop with the step (pure arithmetic
 #   winds: constant, linear);
+# * staged: a wind with a staged form (gridded fields, see WindSource.staged) keeps what its
+#   sample needs in the lane's scratch rows, refreshed by a scalar stage when the check after a
+#   step fails, and is evaluated from those rows inside the vectorised loop;
 # * prefetched: before each step a scalar loop samples the wind at every live lane's kite into
 #   the scratch, each lane drawing from its own random stream, and the vectorised step reads it
 #   from there. Any wind works (gathers from a gridded field, a log, random numbers), for
@@ -199,8 +203,9 @@ def integrate_interval_batch(
     the scalar kernel's to rounding (tests/physics/test_batch.py).
 
     ``(prefetch, lane_step)`` is :data:`BATCH_FUSED` (a deterministic arithmetic wind, any
-    integrator) or :data:`BATCH_PREFETCHED` (any wind, an integrator that samples the wind once
-    at the start of a step); :func:`batch_mode` chooses. ``env_rng`` holds the random streams
+    integrator), :data:`BATCH_STAGED` (a wind with a staged form) or :data:`BATCH_PREFETCHED`
+    (any wind); the last two need an integrator that samples the wind once at the start of a
+    step. :func:`batch_mode` chooses. ``env_rng`` holds the random streams
     of the environments (rows like ``env_s``): environment ``rows[k]`` draws from
     ``env_rng[rows[k]]`` in the prefetched mode; the fused mode draws nothing.
     """

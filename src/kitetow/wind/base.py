@@ -46,13 +46,22 @@ class WindSource(ABC):
     def staged(self) -> Callable[..., tuple[float, float, float]] | None:
         """The sampler in the batch kernel's staged form, or None (the default).
 
-        Two forms of one compiled function. ``staged(data, rng, t, x, y, z, zs, b, k)``, the
-        *stage*: a scalar call per lane ``k`` before each physics step that may keep what it
-        likes in the rows ``b .. b + staged_rows`` of column ``k`` of the 2-D float64 scratch
-        ``zs`` (it returns zeros). ``staged((data, zs, b, k), rng, t, x, y, z)``, the
-        *evaluation*: a sampler of the lane's rows, vectorisable arithmetic (no gathers from
-        tables, no random numbers), equal to ``kernel`` at the point the stage saw
-        (:data:`kitetow.physics.batch.BATCH_STAGED`).
+        One compiled function ``staged(lane, rng, t, x, y, z, form)`` with ``lane = (data, zs,
+        b, k)``: the source's :attr:`data`, the batch kernel's 2-D float64 scratch ``zs``, and
+        the lane's place in it, rows ``b .. b + staged_rows`` of column ``k``. ``form`` is a
+        constant at each call site (the inlined code keeps one branch):
+
+        * 1, the *stage*: a scalar call for one lane, before a step, whenever the check failed
+          (and before the first step). It may read :attr:`data` and write the lane's rows;
+          returns zeros.
+        * 0, the *evaluation*: the wind at the point from the lane's rows only, vectorisable
+          arithmetic (no loads from :attr:`data`, no gathers, no random numbers), equal to
+          :attr:`kernel` bit for bit wherever the check passes.
+        * 2, the *check*, after every step at the lane's new point: ``(1.0, 0.0, 0.0)`` while
+          the rows still give :attr:`kernel`'s value there, ``(0.0, 0.0, 0.0)`` otherwise
+          (vectorisable, as the evaluation).
+
+        See :data:`kitetow.physics.batch.BATCH_STAGED` and ``docs/physics.md``.
         """
         return None
 
