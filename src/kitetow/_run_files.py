@@ -29,6 +29,8 @@ GREEDY_FILE = "greedy.json"
 CHECKPOINT_JSON = "checkpoint.json"
 CHECKPOINT_DIR = "checkpoints"
 MODEL_FILE = "model.zip"
+#: The best validated model of a deep-RL run (``deeprl.validation_episodes``).
+BEST_MODEL_FILE = "best_model.zip"
 
 # ----------------------------------------------------------------------------- evaluation
 EVAL_DIR = "eval"

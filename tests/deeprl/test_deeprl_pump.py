@@ -109,3 +109,39 @@ def test_cli_bad_task_and_algo(tmp_path: Path) -> None:
                             str(tmp_path / "r")])  # fmt: skip
     assert r.exit_code != 0
     assert "deeprl.algo" in r.output
+
+
+def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> None:
+    """With validation the pump run keeps its best model, ``kitetow deeprl evaluate`` flies it
+    (select = "best"), and the score is the reel energy of the validation episodes over their
+    full length (a crash ends the energy, not the time)."""
+    from kitetow.deeprl.algos import load_model
+    from kitetow.deeprl.runs import BEST_MODEL_FILE, Checkpoint, validation_seed
+    from kitetow.rl.pump_trainer import REC_ENERGY
+
+    cfg = _pump_config(validation_episodes=2, validation_duration=2.0, select="best")
+    path = tmp_path / "c.toml"
+    dump_config(cfg, path)
+    run = tmp_path / "run"
+    runner = CliRunner()
+    r = runner.invoke(app, ["deeprl", "train", str(path), "--out", str(run), "--no-progress"])
+    assert r.exit_code == 0, r.output
+    assert "validation at 64 decisions: mean reel power [W]" in r.output
+    ck = Checkpoint.load(run)
+    best = ck.best
+    assert best is not None
+    assert [v["decisions"] for v in ck.validation] == [64, 128]
+    model = load_model(cfg, run / BEST_MODEL_FILE)
+
+    def act(obs: Any) -> int:
+        return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
+
+    seed = validation_seed(cfg.seed)
+    energy = sum(
+        float(np.sum(fly_policy(cfg, act, seed=seed + i, duration=2.0)[1][:, REC_ENERGY]))
+        for i in range(2)
+    )
+    assert energy / 4.0 == best["score"]
+    r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--length", "2"])
+    assert r.exit_code == 0, r.output
+    assert json.loads((run / "pump_results.json").read_text())["model"] == BEST_MODEL_FILE

@@ -250,3 +250,87 @@ def test_cli_train_and_evaluate_a_deep_run(tmp_path: Path) -> None:
     assert "needs a Q table" in r.output
     assert (run / CHECKPOINT_JSON).exists()
     assert load_config(run / "config.toml").deeprl == cfg.deeprl
+
+
+def _validation_decisions(run: Path) -> list[int]:
+    return [int(v["decisions"]) for v in Checkpoint.load(run).validation]
+
+
+def test_validation_keeps_the_best_model_and_changes_nothing_else(tmp_path: Path) -> None:
+    """Every checkpoint validates; the best model is the one of the highest score (the first
+    of equal ones), it is what the evaluation flies with select = "best", and its score is the
+    one recorded. Training itself is the same bits as without validation."""
+    from kitetow.deeprl.algos import load_model
+    from kitetow.deeprl.runs import BEST_MODEL_FILE, Validator
+
+    plain = tiny_config("ppo", total=256)
+    cfg = tiny_config(
+        "ppo", total=256, validation_episodes=2, validation_duration=5.0, select="best"
+    )
+    runs = {}
+    for name, c in (("plain", plain), ("val", cfg)):
+        runs[name] = create_deep_run(c, tmp_path / name)
+        assert train_deep_run(runs[name], progress=False).status == "complete"
+    run = runs["val"]
+    ma, mb = load_metrics(runs["plain"]), load_metrics(run)
+    for k in ma:
+        if k != "wall_time":
+            assert np.array_equal(ma[k], mb[k], equal_nan=True), k
+    for wa, wb in zip(_weights(runs["plain"]), _weights(run), strict=True):
+        assert np.array_equal(wa, wb)
+    ck = Checkpoint.load(run)
+    assert _validation_decisions(run) == [64, 128, 192, 256]
+    scores = [v["score"] for v in ck.validation]
+    best = ck.best
+    assert best is not None
+    assert best["score"] == max(scores)
+    assert best["decisions"] == ck.validation[scores.index(max(scores))]["decisions"]
+    assert ck.best_model == f"checkpoints/best_{int(best['decisions']):012d}.zip"
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == sorted(
+        Path(n).name for n in (ck.model, ck.best_model) if n is not None
+    )
+    summary = json.loads((run / "summary.json").read_text())["validation"]
+    assert summary["best_score"] == best["score"]
+    assert summary["history"] == ck.validation
+    assert "validation" not in json.loads((runs["plain"] / "summary.json").read_text())
+    policy = load_deep_policy(run)
+    assert policy.meta["model"] == BEST_MODEL_FILE
+    assert load_deep_policy(runs["plain"]).meta["model"] == MODEL_FILE
+    from kitetow.wind import make_wind
+
+    validator = Validator(cfg, make_wind(cfg.wind))
+    assert validator.score(load_model(cfg, run / BEST_MODEL_FILE)) == best["score"]
+    assert validator.score(load_model(cfg, run / MODEL_FILE)) == scores[-1]
+    # the validation episodes are not the test episodes
+    test = evaluate_deep(cfg, policy, n_episodes=2, duration=5.0)
+    val = evaluate_deep(cfg, policy, n_episodes=2, duration=5.0, seed=validator.seed)
+    assert not np.array_equal(test["x0"].values, val["x0"].values)
+
+
+def test_validation_history_survives_an_interruption(tmp_path: Path) -> None:
+    cfg = tiny_config("ppo", total=256, validation_episodes=1, validation_duration=5.0)
+    whole = create_deep_run(cfg, tmp_path / "whole")
+    train_deep_run(whole, progress=False)
+    run = create_deep_run(cfg, tmp_path / "sliced")
+    assert train_deep_run(run, progress=False, max_decisions=128).status == "interrupted"
+    assert _validation_decisions(run) == [64, 128]
+    first = Checkpoint.load(run).validation
+    assert first == [
+        {**v, "wall_time_s": w["wall_time_s"]}
+        for v, w in zip(Checkpoint.load(whole).validation[:2], first, strict=True)
+    ]
+    assert train_deep_run(run, resume=True, progress=False).status == "complete"
+    assert _validation_decisions(run) == [64, 128, 192, 256]
+    assert Checkpoint.load(run).validation[:2] == first
+    assert (run / "best_model.zip").is_file()
+
+
+def test_select_best_needs_validation() -> None:
+    from kitetow.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"deeprl\.select"):
+        parse_config({"deeprl": {"select": "best"}})
+    with pytest.raises(ConfigError, match=r"deeprl\.validation_episodes"):
+        parse_config({"deeprl": {"validation_episodes": -1}})
+    with pytest.raises(ConfigError, match=r"deeprl\.validation_duration"):
+        parse_config({"deeprl": {"validation_episodes": 1, "validation_duration": 0.0}})

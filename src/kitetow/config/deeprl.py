@@ -112,6 +112,31 @@ class DeepRLConfig(StrictModel):
     checkpoint_every_decisions: int = Field(
         50_000, ge=1, description="decisions between atomic checkpoints [decisions]"
     )
+    validation_episodes: int = Field(
+        0,
+        ge=0,
+        description=(
+            "episodes the deterministic policy flies at every checkpoint, from starts and wind "
+            "streams of their own (not the test episodes'); the best model so far is kept as "
+            "best_model.zip (0: no validation) [-]"
+        ),
+    )
+    validation_duration: float | None = Field(
+        None,
+        gt=0,
+        description=(
+            "length of a validation episode; default evaluate.duration (towing) or "
+            "pump.duration (pumping) [s]"
+        ),
+    )
+    select: Literal["final", "best"] = Field(
+        "final",
+        description=(
+            "the model that evaluations of the run fly: 'final' (model.zip) or 'best' (the "
+            "best validation score: mean distance for towing, mean reel power over the episode "
+            "for pumping; needs validation_episodes > 0) [-]"
+        ),
+    )
     torch_threads: int = Field(
         1, ge=1, description="torch intra-op threads (1: results independent of the machine) [-]"
     )
@@ -173,6 +198,12 @@ class DeepRLConfig(StrictModel):
                 KEY_ERROR,
                 "{key} = {value}: only Box actions are scaled (deeprl.action = {action})",
                 {"key": "deeprl.scale_action", "value": "true", "action": repr(self.action_kind)},
+            )
+        if self.select == "best" and self.validation_episodes == 0:
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: a best model needs validations (set deeprl.validation_episodes)",
+                {"key": "deeprl.select", "value": "'best'"},
             )
         if self.task == "pump":
             self._check_pump()

@@ -163,13 +163,14 @@ def file_sha256(path: str | Path) -> str:
 
 
 def load_deep_policy(run_dir: str | Path, name: str = "learned") -> DeepPolicy:
-    """The policy of a deep-RL run: its final model, or its last checkpoint's."""
-    from kitetow.deeprl.runs import latest_model_path
+    """The policy of a deep-RL run, the model its ``deeprl.select`` names: the final model (or
+    the last checkpoint's), or the best validated one (``meta["model"]`` says which file)."""
+    from kitetow.deeprl.runs import selected_model_path
     from kitetow.runs import load_run_config
 
     config = load_run_config(run_dir)
     dc = deeprl_section(config)
-    path = latest_model_path(run_dir)
+    path = selected_model_path(run_dir, config)
     return DeepPolicy(
         name, load_model(config, path), dc.algo, dc.observation, dc.features, dc.action_kind,
         file_sha256(path), meta={"model": path.name},

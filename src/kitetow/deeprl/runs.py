@@ -9,8 +9,10 @@ loaders read its configuration and metrics::
     checkpoint.json          the latest checkpoint: decisions, episodes, metrics parts, files
     checkpoints/model_N.zip  the stable-baselines3 model after N decisions
     checkpoints/replay_N.pkl its replay buffer (DQN, SAC, TD3)
+    checkpoints/best_N.zip   the best validated model so far, found after N decisions
     metrics/part_NNNNN.npz   per-episode metrics, the columns of a SARSA run + ``wall_time``
     model.zip                the final model
+    best_model.zip           the best validated model (with ``deeprl.validation_episodes``)
     summary.json             final numbers (episodes, decisions/s, moving averages)
 
 A checkpoint is written every ``deeprl.checkpoint_every_decisions`` decisions: first the
@@ -18,6 +20,13 @@ metrics part of the episodes since the last one, then the model and the replay b
 new names, then ``checkpoint.json`` (atomically) naming them, and only then are the files of
 the previous checkpoint removed. A run killed at any moment therefore resumes from a complete
 checkpoint; metrics parts written after it are deleted on resume and their decisions run again.
+
+With ``deeprl.validation_episodes`` > 0 every checkpoint (except one written by Ctrl-C or at
+the end of a slice) first flies the model's deterministic policy on validation episodes of
+its own seed (:func:`validation_seed`; not the test episodes) and scores it (:class:`Validator`);
+the history of the scores is in ``checkpoint.json`` (and ``summary.json``), and a model that
+beats every earlier score is saved as the checkpoint's best model, under a new name, with the
+same atomic order. ``deeprl.select = "best"`` makes the evaluations fly it.
 
 A resumed run continues the decision count (stable-baselines3 ``load`` and
 ``learn(reset_num_timesteps=False)``) with fresh episodes: the environments are reset, seeded
@@ -33,11 +42,12 @@ from __future__ import annotations
 import json
 import math
 import shlex
+import shutil
 import signal
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -47,6 +57,7 @@ from numpy.typing import NDArray
 
 from kitetow._io import atomic_write, write_json
 from kitetow._run_files import (
+    BEST_MODEL_FILE,
     CHECKPOINT_DIR,
     CHECKPOINT_JSON,
     META_FILE,
@@ -82,6 +93,8 @@ from kitetow.runs import (
 )
 
 RUN_FORMAT = "kitetow-deeprl-run-1"
+#: Mixed with the run's seed into the seed of the validation episodes (:func:`validation_seed`).
+VALIDATION_TAG = 0x76616C
 #: Per-episode metric columns: those of a SARSA run, then the wall time.
 WALL_TIME_COLUMN = ("wall_time", "wall-clock time of the run at the end of the episode [s]")
 
@@ -324,6 +337,19 @@ class Checkpoint:
     wall_time: float
     model: str
     replay_buffer: str | None
+    #: Validation scores so far: ``{"decisions", "score", "wall_time_s"}`` per validation.
+    validation: list[dict[str, float]] = field(default_factory=list)
+    #: The best validated model so far (relative to the run), or None.
+    best_model: str | None = None
+
+    @property
+    def best(self) -> dict[str, float] | None:
+        """The validation of the best model (the first of equal scores), or None."""
+        best = None
+        for v in self.validation:
+            if best is None or v["score"] > best["score"]:
+                best = v
+        return best
 
     @classmethod
     def load(cls, run_dir: Path) -> Checkpoint:
@@ -334,10 +360,16 @@ class Checkpoint:
                 int(d["decisions"]), int(d["episodes"]), int(d["n_parts"]),
                 float(d["wall_time_s"]), str(d["model"]),
                 None if d.get("replay_buffer") is None else str(d["replay_buffer"]),
+                [
+                    {"decisions": int(v["decisions"]), "score": float(v["score"]),
+                     "wall_time_s": float(v["wall_time_s"])}
+                    for v in d.get("validation", [])
+                ],
+                None if d.get("best_model") is None else str(d["best_model"]),
             )  # fmt: skip
         except (KeyError, TypeError, ValueError) as err:
             raise RunError(f"{path}: damaged or not a deep-RL checkpoint record ({err})") from None
-        for name in (ck.model, ck.replay_buffer):
+        for name in (ck.model, ck.replay_buffer, ck.best_model):
             if name is not None and not (run_dir / name).exists():
                 raise RunError(f"{path}: names {name}, which is missing")
         return ck
@@ -348,7 +380,8 @@ class Checkpoint:
             {
                 "decisions": self.decisions, "episodes": self.episodes, "n_parts": self.n_parts,
                 "wall_time_s": self.wall_time, "model": self.model,
-                "replay_buffer": self.replay_buffer, "format": RUN_FORMAT,
+                "replay_buffer": self.replay_buffer, "validation": self.validation,
+                "best_model": self.best_model, "format": RUN_FORMAT,
             },
         )  # fmt: skip
 
@@ -375,10 +408,95 @@ def latest_model_path(run_dir: str | Path) -> Path:
     raise RunError(f"{run_dir}: no {MODEL_FILE} and no {CHECKPOINT_JSON} (not trained yet)")
 
 
+def best_model_path(run_dir: str | Path) -> Path:
+    """The best validated model of a run: ``best_model.zip`` of a finished run, or the last
+    checkpoint's best model; :class:`~kitetow.runs.RunError` if the run has none."""
+    run_dir = Path(run_dir)
+    if (run_dir / BEST_MODEL_FILE).exists():
+        return run_dir / BEST_MODEL_FILE
+    if (run_dir / CHECKPOINT_JSON).exists():
+        best = Checkpoint.load(run_dir).best_model
+        if best is not None:
+            return run_dir / best
+    raise RunError(
+        f"{run_dir}: no validated model (deeprl.validation_episodes = 0, or no checkpoint yet)"
+    )
+
+
+def selected_model_path(run_dir: str | Path, config: Config) -> Path:
+    """The model that evaluations of the run fly (``deeprl.select``): the best validated one
+    (:func:`best_model_path`) or the final one (:func:`latest_model_path`)."""
+    if deeprl_section(config).select == "best":
+        return best_model_path(run_dir)
+    return latest_model_path(run_dir)
+
+
 def resume_seed(seed: int, decisions: int) -> int:
     """Seed of the environments and of stable-baselines3 when a run resumes after
     ``decisions`` decisions (distinct from the start's, the same for the same checkpoint)."""
     return int(np.random.SeedSequence([seed, decisions]).generate_state(1)[0])
+
+
+def validation_seed(seed: int) -> int:
+    """Seed of the validation episodes of a run with ``seed``: drawn from ``(seed,``
+    :data:`VALIDATION_TAG` ``)``, so not the test episodes' ``seed + 1``."""
+    return int(np.random.SeedSequence([seed, VALIDATION_TAG]).generate_state(1)[0])
+
+
+class Validator:
+    """Flies a model's deterministic policy on the run's validation episodes and scores it.
+
+    Towing: ``deeprl.validation_episodes`` episodes of the tabular evaluation
+    (:func:`kitetow.deeprl.evaluate.evaluate_deep`, random protocol, seed
+    :func:`validation_seed`), scored by their mean distance [m]. Pumping: as many episodes of
+    ``kitetow pump evaluate`` (:func:`kitetow.pump_baseline.fly_policy`, seeds
+    ``validation_seed + i``), scored by the reel energy over their full length, crashes
+    included, as a mean power [W]. ``wind`` is the training environments' source (not built
+    twice); the episodes last ``deeprl.validation_duration`` [s] or the evaluation's length.
+    """
+
+    def __init__(self, config: Config, wind: Any) -> None:
+        dc = deeprl_section(config)
+        self.config = config
+        self.wind = wind
+        self.n_episodes = int(dc.validation_episodes)
+        self.seed = validation_seed(config.seed)
+        self.pump = dc.task == "pump"
+        default = (config.pump or PumpConfig()).duration if self.pump else config.evaluate.duration
+        self.duration = float(default if dc.validation_duration is None else dc.validation_duration)
+
+    @property
+    def unit(self) -> str:
+        """What the score measures."""
+        return "mean reel power [W]" if self.pump else "mean distance [m]"
+
+    def score(self, model: Any) -> float:
+        """The validation score of ``model`` (anything with ``predict``)."""
+        if self.pump:
+            from kitetow.pump_baseline import fly_policy
+            from kitetow.rl.pump_trainer import REC_ENERGY
+
+            def act(obs: NDArray[np.float32]) -> int:
+                return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
+
+            energy = 0.0
+            for i in range(self.n_episodes):
+                _, rec = fly_policy(
+                    self.config, act, wind=self.wind, duration=self.duration, seed=self.seed + i
+                )
+                energy += float(np.sum(rec[:, REC_ENERGY]))
+            return energy / (self.n_episodes * self.duration)
+        from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep
+
+        dc = deeprl_section(self.config)
+        policy = DeepPolicy(
+            "validation", model, dc.algo, dc.observation, dc.features, dc.action_kind
+        )
+        ds = evaluate_deep(
+            self.config, policy, n_episodes=self.n_episodes, duration=self.duration,
+            seed=self.seed, wind=self.wind,
+        )  # fmt: skip
+        return float(np.mean(ds["distance"].values))
 
 
 # ----------------------------------------------------------------------------- training
@@ -424,6 +542,7 @@ def train_deep_run(
         venv = _make_venv(config, dc.n_envs, config.seed)
         model = make_model(config, venv)
 
+    validator = Validator(config, venv.vector_env.wind) if dc.validation_episodes else None
     n_parts = ckpt.n_parts if ckpt else 0
     wall_before = ckpt.wall_time if ckpt else 0.0
     episodes0 = ckpt.episodes if ckpt else 0
@@ -463,11 +582,24 @@ def train_deep_run(
             replay = f"{CHECKPOINT_DIR}/replay_{decisions:012d}.pkl"
             atomic_write(run_dir / replay, lambda tmp: model.save_replay_buffer(tmp))
         old = ckpt
-        ckpt = Checkpoint(decisions, elog.episodes, n_parts, wall(), model_name, replay)
+        validation = list(old.validation) if old is not None else []
+        best_model = old.best_model if old is not None else None
+        if validator is not None and not flag.stop:
+            score = validator.score(model)
+            best = old.best if old is not None else None
+            validation.append({"decisions": decisions, "score": score, "wall_time_s": wall()})
+            if best is None or score > best["score"]:
+                best_model = f"{CHECKPOINT_DIR}/best_{decisions:012d}.zip"
+                atomic_write(run_dir / best_model, lambda tmp: model.save(tmp))
+            say(f"validation at {decisions} decisions: {validator.unit} {score:.6g}")
+        ckpt = Checkpoint(
+            decisions, elog.episodes, n_parts, wall(), model_name, replay, validation, best_model
+        )
         ckpt.save(run_dir)
         if old is not None:
-            for name in (old.model, old.replay_buffer):
-                if name is not None and name not in (ckpt.model, ckpt.replay_buffer):
+            kept = (ckpt.model, ckpt.replay_buffer, ckpt.best_model)
+            for name in (old.model, old.replay_buffer, old.best_model):
+                if name is not None and name not in kept:
                     (run_dir / name).unlink(missing_ok=True)
         write_status("running", decisions)
 
@@ -526,6 +658,10 @@ def train_deep_run(
             )
         return RunResult(run_dir, "interrupted", episodes, decisions, wall())
     atomic_write(run_dir / MODEL_FILE, lambda tmp: model.save(tmp))
+    assert ckpt is not None  # the last checkpoint above
+    if ckpt.best_model is not None:
+        best_src = run_dir / ckpt.best_model
+        atomic_write(run_dir / BEST_MODEL_FILE, lambda tmp: shutil.copyfile(best_src, tmp))
     metrics = load_metrics(run_dir)
     total_wall = wall()
     summary = {
@@ -540,6 +676,15 @@ def train_deep_run(
         del summary["final_mean_distance_m"]
         tail = metrics["mean_power"][-window:]
         summary["final_mean_power_w"] = float(np.mean(tail)) if tail.size else None
+    if validator is not None:
+        best = ckpt.best
+        summary["validation"] = {
+            "episodes": validator.n_episodes, "duration_s": validator.duration,
+            "seed": validator.seed, "score": validator.unit, "select": dc.select,
+            "best_decisions": None if best is None else best["decisions"],
+            "best_score": None if best is None else best["score"],
+            "history": ckpt.validation,
+        }  # fmt: skip
     write_json(run_dir / SUMMARY_FILE, summary)
     write_status("complete", decisions)
     return RunResult(run_dir, "complete", episodes, decisions, total_wall)
