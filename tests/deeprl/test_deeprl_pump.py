@@ -145,3 +145,6 @@ def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> 
     r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--length", "2"])
     assert r.exit_code == 0, r.output
     assert json.loads((run / "pump_results.json").read_text())["model"] == BEST_MODEL_FILE
+    r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--length", "2", "--model", "final"])
+    assert r.exit_code == 0, r.output
+    assert json.loads((run / "pump_results.json").read_text())["model"] == "model.zip"

@@ -31,7 +31,7 @@ from kitetow.physics.params import pack
 from kitetow.rl.episode import FLOAT_COLUMNS, INT_COLUMNS
 from kitetow.rl.evaluate import Policy, evaluate, summary
 from kitetow.rl.spaces import ObservationSpace
-from kitetow.runs import load_metrics, load_run_config
+from kitetow.runs import RunError, load_metrics, load_run_config
 
 from .conftest import tiny_config
 
@@ -248,6 +248,12 @@ def test_cli_train_and_evaluate_a_deep_run(tmp_path: Path) -> None:
     r = runner.invoke(app, ["evaluate", str(run), "-p", "mixed", "--no-progress"])
     assert r.exit_code == 2
     assert "needs a Q table" in r.output
+    r = runner.invoke(app, ["evaluate", str(run), "--model", "best", "--no-progress"])
+    assert r.exit_code == 2
+    assert "no validated model" in r.output
+    r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--model", "last", "--no-progress"])
+    assert r.exit_code == 2
+    assert "--model 'last': valid: final, best" in r.output
     assert (run / CHECKPOINT_JSON).exists()
     assert load_config(run / "config.toml").deeprl == cfg.deeprl
 
@@ -295,7 +301,12 @@ def test_validation_keeps_the_best_model_and_changes_nothing_else(tmp_path: Path
     assert "validation" not in json.loads((runs["plain"] / "summary.json").read_text())
     policy = load_deep_policy(run)
     assert policy.meta["model"] == BEST_MODEL_FILE
+    assert load_deep_policy(run, model="final").meta["model"] == MODEL_FILE
     assert load_deep_policy(runs["plain"]).meta["model"] == MODEL_FILE
+    with pytest.raises(RunError, match="no validated model"):
+        load_deep_policy(runs["plain"], model="best")
+    with pytest.raises(ValueError, match="model = 'last'"):
+        load_deep_policy(run, model="last")
     from kitetow.wind import make_wind
 
     validator = Validator(cfg, make_wind(cfg.wind))

@@ -560,8 +560,13 @@ def evaluate_run(
     progress_factory: Callable[[str], Callable[[int, int], None]] | None = None,
     log: Callable[[str], None] | None = None,
     source: str = "policy",
+    deep_model: str | None = None,
 ) -> dict[str, xr.Dataset]:
     """Evaluate the named policies (or files) of a run on the same test episodes.
+
+    In a deep-RL run ``learned`` is its model: ``deep_model`` ``"final"`` or ``"best"``
+    (:func:`kitetow.deeprl.evaluate.load_deep_policy`), by default the run's
+    ``deeprl.select``; a SARSA run refuses ``deep_model``.
 
     ``distilled`` and ``mixed`` use the run's ``distilled.toml``; when it is missing (or with
     ``refit``) it is fitted first from the learned policy's evaluation (made if needed).
@@ -602,6 +607,8 @@ def evaluate_run(
     elif eval_dir is not None:
         raise ValueError("eval_dir: only with test_wind (the run's own evaluation is in eval/)")
     deep = config.deeprl is not None
+    if deep_model is not None and not deep:
+        raise ValueError(f"{run_dir}: model {deep_model!r}: only a deep-RL run has models")
     if deep:
         for spec in policies:
             if spec == "mixed":
@@ -625,7 +632,7 @@ def evaluate_run(
         if not deep:
             return Policy.learned(q)
         if deep_policy is None:
-            deep_policy = load_deep_policy(run_dir)
+            deep_policy = load_deep_policy(run_dir, model=deep_model)
         return deep_policy
 
     def build(spec: str) -> Policy | DeepPolicy:

@@ -253,13 +253,15 @@ def evaluate_pump_deep(
     seed: int = 0,
     duration: float | None = None,
     log: Callable[[str], None] = print,
+    model: str | None = None,
 ) -> dict[str, Any]:
     """Evaluate a deep-RL run of the pumping task (``deeprl.task = "pump"``) as
     :func:`evaluate_pump` evaluates a SARSA run: its model (``predict``, deterministic) flies
     the evaluation episode of ``kitetow pump evaluate`` (same ``seed`` and ``duration`` [s]:
     the same start and wind stream, :func:`kitetow.pump_baseline.fly_policy`), next to the
     feedback controller on that episode and the static pattern; writes ``pump_results.json``
-    and ``cycle.png`` into ``run_dir``. Returns the results (mean cycle power [W], ...)."""
+    and ``cycle.png`` into ``run_dir``. ``model``: ``"final"`` or ``"best"``, by default the
+    run's ``deeprl.select``. Returns the results (mean cycle power [W], ...)."""
     from kitetow.deeprl.evaluate import load_deep_policy
     from kitetow.runs import load_run_config
 
@@ -269,11 +271,11 @@ def evaluate_pump_deep(
     config = load_run_config(run_dir)
     if config.deeprl is None or config.deeprl.task != "pump":
         raise PumpRunError(f"{run_dir}: not a deep-RL run of the pumping task (deeprl.task)")
-    policy = load_deep_policy(run_dir)
-    model = policy.model
+    policy = load_deep_policy(run_dir, model=model)
+    net = policy.model
 
     def act(obs: NDArray[np.float32]) -> int:
-        return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
+        return int(np.asarray(net.predict(obs, deterministic=True)[0]).reshape(()))
 
     learned, rec = fly_policy(config, act, seed=seed, duration=duration)
     feedback, fb_rec = feedback_cycles(config, seed=seed, duration=duration)

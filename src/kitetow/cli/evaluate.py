@@ -69,6 +69,13 @@ def evaluate_cmd(
             help="folder of the evaluation in --wind (never RUN/eval; needed with --wind)"
         ),
     ] = None,
+    model: Annotated[
+        str | None,
+        typer.Option(
+            help="deep-RL run: the model 'learned' flies, final | best (the best validated "
+            "one; default the run's deeprl.select)"
+        ),
+    ] = None,
     progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
 ) -> None:
     """Greedy rollouts of a trained run on test episodes; writes RUN/eval/POLICY.nc.
@@ -87,8 +94,15 @@ def evaluate_cmd(
     from kitetow.runs import load_run_config
 
     cfg = load_run_config(run)
+    if model is not None:
+        from kitetow.deeprl.runs import MODEL_CHOICES
+
+        if cfg.deeprl is None:
+            fail(f"--model {model}: only for deep-RL runs ({run} is a SARSA run)")
+        if model not in MODEL_CHOICES:
+            fail(f"--model {model!r}: valid: {', '.join(MODEL_CHOICES)}")
     if cfg.deeprl is not None and cfg.deeprl.task == "pump":
-        _evaluate_pump_deep(run, policy, episodes, length, seed)
+        _evaluate_pump_deep(run, policy, episodes, length, seed, model)
         return
     if protocol not in ("random", "paper"):
         fail(f"--protocol {protocol!r}: valid: random, paper")
@@ -125,6 +139,7 @@ def evaluate_cmd(
             evals = evaluate_run(
                 run, names, settings, fit_method=cast(Any, method), progress_factory=factory,
                 log=printer(console), source="--policy", test_wind=test_wind, eval_dir=out,
+                deep_model=model,
             )  # fmt: skip
     except KeyboardInterrupt:
         console.print("interrupted", style="yellow")
@@ -147,7 +162,7 @@ def evaluate_cmd(
 
 def _evaluate_pump_deep(
     run: Path, policy: list[str] | None, episodes: int | None, length: float | None,
-    seed: int | None,
+    seed: int | None, model: str | None,
 ) -> None:  # fmt: skip
     """A deep-RL run of the pumping task: the evaluation episode of ``kitetow pump evaluate``."""
     from kitetow.analysis.pump import DEEP_RESULTS_FILE, evaluate_pump_deep
@@ -160,7 +175,7 @@ def _evaluate_pump_deep(
         check_number("--length", length, gt=0)
     console.print("flying the evaluation episode (kernels load, ~15 s) ...")
     evaluate_pump_deep(run, seed=0 if seed is None else seed, duration=length,
-                       log=printer(console))  # fmt: skip
+                       log=printer(console), model=model)  # fmt: skip
     console.print(f"results: {run / DEEP_RESULTS_FILE}", markup=False, highlight=False)
 
 

@@ -162,15 +162,18 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def load_deep_policy(run_dir: str | Path, name: str = "learned") -> DeepPolicy:
-    """The policy of a deep-RL run, the model its ``deeprl.select`` names: the final model (or
-    the last checkpoint's), or the best validated one (``meta["model"]`` says which file)."""
+def load_deep_policy(
+    run_dir: str | Path, name: str = "learned", model: str | None = None
+) -> DeepPolicy:
+    """The policy of a deep-RL run: ``model`` ``"final"`` (the final model, or the last
+    checkpoint's) or ``"best"`` (the best validated one), by default the run's
+    ``deeprl.select``; ``meta["model"]`` names the file."""
     from kitetow.deeprl.runs import selected_model_path
     from kitetow.runs import load_run_config
 
     config = load_run_config(run_dir)
     dc = deeprl_section(config)
-    path = selected_model_path(run_dir, config)
+    path = selected_model_path(run_dir, config, model)
     return DeepPolicy(
         name, load_model(config, path), dc.algo, dc.observation, dc.features, dc.action_kind,
         file_sha256(path), meta={"model": path.name},

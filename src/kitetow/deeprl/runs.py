@@ -423,10 +423,18 @@ def best_model_path(run_dir: str | Path) -> Path:
     )
 
 
-def selected_model_path(run_dir: str | Path, config: Config) -> Path:
-    """The model that evaluations of the run fly (``deeprl.select``): the best validated one
-    (:func:`best_model_path`) or the final one (:func:`latest_model_path`)."""
-    if deeprl_section(config).select == "best":
+#: The models of a deep-RL run an evaluation can fly (``deeprl.select``).
+MODEL_CHOICES: tuple[str, ...] = ("final", "best")
+
+
+def selected_model_path(run_dir: str | Path, config: Config, which: str | None = None) -> Path:
+    """The model that evaluations of the run fly: ``which`` (``"final"`` or ``"best"``),
+    by default the run's ``deeprl.select``; the best validated one (:func:`best_model_path`)
+    or the final one (:func:`latest_model_path`)."""
+    which = deeprl_section(config).select if which is None else which
+    if which not in MODEL_CHOICES:
+        raise ValueError(f"model = {which!r}: valid: {', '.join(MODEL_CHOICES)}")
+    if which == "best":
         return best_model_path(run_dir)
     return latest_model_path(run_dir)
 
