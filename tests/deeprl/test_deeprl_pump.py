@@ -127,6 +127,7 @@ def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> 
     r = runner.invoke(app, ["deeprl", "train", str(path), "--out", str(run), "--no-progress"])
     assert r.exit_code == 0, r.output
     assert "validation at 64 decisions: mean reel power [W]" in r.output
+    assert "best validation: mean reel power [W]" in r.output
     ck = Checkpoint.load(run)
     best = ck.best
     assert best is not None

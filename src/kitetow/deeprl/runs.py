@@ -693,6 +693,11 @@ def train_deep_run(
             "best_score": None if best is None else best["score"],
             "history": ckpt.validation,
         }  # fmt: skip
+        if best is not None:
+            say(
+                f"best validation: {validator.unit} {best['score']:.6g} after "
+                f"{int(best['decisions'])} decisions ({BEST_MODEL_FILE})"
+            )
     write_json(run_dir / SUMMARY_FILE, summary)
     write_status("complete", decisions)
     return RunResult(run_dir, "complete", episodes, decisions, total_wall)
