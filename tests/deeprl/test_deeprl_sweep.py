@@ -72,5 +72,28 @@ def test_sweep_trains_tabular_and_deep_trials(tmp_path: Path) -> None:
     assert [r["deeprl.algo"] for r in rows] == [None, "ppo", "dqn"]
     summ = json.loads((out / "trials" / "ppo" / "summary.json").read_text())
     assert rows[1]["final_mean_distance_m"] == summ["final_mean_distance_m"]
+    assert not any(c.startswith("validation_") for c in columns)  # no trial validates
     files = write_sweep_report(out, tmp_path / "report")
     assert files
+
+
+def test_sweep_table_has_the_validation_of_deep_trials(tmp_path: Path) -> None:
+    val = {**DEEP, "validation_episodes": 1, "validation_duration": 5.0}
+    path = write_sweep(
+        tmp_path / "in",
+        {
+            "mode": "list",
+            "trial": [{"name": "plain", "deeprl": DEEP}, {"name": "val", "deeprl": val}],
+        },
+    )
+    out = tmp_path / "out"
+    assert run_sweep(load_sweep(path), out, runner="serial", progress=False).exit_code == 0
+    columns, rows = sweep_table(out)
+    assert columns[-3:] == [
+        "validation_best_score", "validation_best_decisions", "validation_score"
+    ]  # fmt: skip
+    summ = json.loads((out / "trials" / "val" / "summary.json").read_text())["validation"]
+    assert rows[1]["validation_best_score"] == summ["best_score"]
+    assert rows[1]["validation_best_decisions"] in (64, 128)
+    assert rows[1]["validation_score"] == "mean distance [m]"
+    assert rows[0]["validation_best_score"] is None

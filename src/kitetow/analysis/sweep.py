@@ -55,6 +55,9 @@ TRAIN_COLUMNS: tuple[str, ...] = (
     "final_mean_length",
     "total_crashes",
 )
+#: Columns from the ``validation`` of a deep-RL run's ``summary.json`` (``deeprl.validation_
+#: episodes`` > 0), prefixed ``validation_``; in the table when a trial has them.
+VALIDATION_COLUMNS: tuple[str, ...] = ("best_score", "best_decisions", "score")
 #: Columns of :func:`learning_speed` (training distance of a complete run).
 SPEED_COLUMNS: tuple[str, ...] = ("plateau_m", "episodes_to_95", "decisions_to_95")
 #: Columns from ``eval/summary.json`` (learned policy) and the manoeuvre of ``eval/learned.nc``
@@ -177,7 +180,7 @@ def sweep_table(sweep_dir: str | Path) -> tuple[list[str], list[dict[str, Any]]]
         keys.update(dict.fromkeys(entry["values"]))
     listed = any("listed" in e for e in manifest["trials"])
     rows: list[dict[str, Any]] = []
-    any_eval = False
+    any_eval = any_validation = False
     for entry in manifest["trials"]:
         name = entry["name"]
         run_dir = sweep_dir / TRIALS_DIR / name
@@ -189,6 +192,10 @@ def sweep_table(sweep_dir: str | Path) -> tuple[list[str], list[dict[str, Any]]]
         summ = _read_json(run_dir / SUMMARY_FILE)
         for c in TRAIN_COLUMNS:
             row[c] = summ.get(c)
+        val = summ.get("validation")
+        any_validation |= isinstance(val, dict)
+        for c in VALIDATION_COLUMNS:
+            row[f"validation_{c}"] = val.get(c) if isinstance(val, dict) else None
         row.update(_speed(run_dir, row["status"]))
         ev = _read_json(run_dir / EVAL_DIR / SUMMARY_FILE).get("learned")
         if isinstance(ev, dict):
@@ -199,6 +206,8 @@ def sweep_table(sweep_dir: str | Path) -> tuple[list[str], list[dict[str, Any]]]
         rows.append(row)
     columns = ["trial", *(["listed"] if listed else []), *keys, "state", "status"]
     columns += [*TRAIN_COLUMNS, *SPEED_COLUMNS]
+    if any_validation:
+        columns += [f"validation_{c}" for c in VALIDATION_COLUMNS]
     if any_eval:
         columns += [f"eval_{c}" for c in EVAL_COLUMNS]
     return columns, [{c: r[c] for c in columns} for r in rows]
