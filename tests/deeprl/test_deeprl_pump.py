@@ -149,3 +149,39 @@ def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> 
     r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--length", "2", "--model", "final"])
     assert r.exit_code == 0, r.output
     assert json.loads((run / "pump_results.json").read_text())["model"] == "model.zip"
+
+
+def test_cli_evaluates_a_pump_run_in_another_wind(tmp_path: Path) -> None:
+    """``--wind W --out DIR``: the model and the controllers fly W from the same start, the
+    files go to DIR with ``wind.json``; the run's own results are not touched."""
+    cfg = _pump_config(total=64)
+    path = tmp_path / "c.toml"
+    dump_config(cfg, path)
+    run = tmp_path / "run"
+    runner = CliRunner()
+    r = runner.invoke(app, ["deeprl", "train", str(path), "--out", str(run), "--no-progress"])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--length", "2"])
+    assert r.exit_code == 0, r.output
+    own = json.loads((run / "pump_results.json").read_text())
+    assert own["wind"]["kind"] == "constant"
+    out = tmp_path / "linear"
+    args = ["deeprl", "evaluate", str(run), "--length", "2", "--wind", "linear", "--out", str(out)]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    got = json.loads((out / "pump_results.json").read_text())
+    assert got["wind"]["kind"] == "linear"
+    assert got["learned"] != own["learned"]
+    assert json.loads((out / "wind.json").read_text())["wind_name"] == "linear"
+    assert (out / "cycle.png").stat().st_size > 0
+    assert json.loads((run / "pump_results.json").read_text()) == own
+    again = runner.invoke(app, args)  # the same run and wind: the folder is reused
+    assert again.exit_code == 0, again.output
+    for bad, msg in (
+        (["--wind", "linear"], "give --out DIR"),
+        (["--out", str(tmp_path / "o")], "only with --wind"),
+        (["--wind", "constant", "--out", str(out)], "holds the evaluation of"),
+    ):
+        r = runner.invoke(app, ["deeprl", "evaluate", str(run), *bad])
+        assert r.exit_code == 2, r.output
+        assert msg in r.output

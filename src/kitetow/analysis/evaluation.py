@@ -521,7 +521,7 @@ def check_eval_dir(
     record = out / EVAL_WIND_FILE
     if not record.is_file():
         return check_output_dir(out, option)
-    want = _wind_record(run_dir, test_wind.name, test_wind.config_for(load_run_config(run_dir)))
+    want = wind_record(run_dir, test_wind.name, test_wind.config_for(load_run_config(run_dir)))
     try:
         have = json.loads(record.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError):
@@ -539,7 +539,8 @@ def check_eval_dir(
     return out
 
 
-def _wind_record(run_dir: Path, name: str, config: Config) -> dict[str, Any]:
+def wind_record(run_dir: Path, name: str, config: Config) -> dict[str, Any]:
+    """What :data:`EVAL_WIND_FILE` records: the run, the wind's name and its section."""
     return {
         "run": str(run_dir.resolve()),
         "wind_name": name,
@@ -670,7 +671,7 @@ def evaluate_run(
         folder = Path(eval_dir)
         folder.mkdir(parents=True, exist_ok=True)
         (folder / EVAL_WIND_FILE).write_text(
-            json.dumps(_wind_record(run_dir, wind_name, config), indent=2) + "\n",
+            json.dumps(wind_record(run_dir, wind_name, config), indent=2) + "\n",
             encoding="utf-8",
         )
     if need_table and distilled is None:

@@ -10,6 +10,7 @@ evaluation ``results.json``, ``learning_curve.png`` and ``cycle.png`` / ``cycle_
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 import time
@@ -26,6 +27,7 @@ from kitetow._plotting import moving_average
 from kitetow._progress import BAR, ELAPSED, REMAINING, Bars
 from kitetow._run_files import CHECKPOINT_FILE, CONFIG_FILE, Q_TABLE_FILE
 from kitetow.config import Config, PumpConfig, dump_config, load_config
+from kitetow.config.wind_spec import WindSpec, wind_json
 from kitetow.physics.layout import STATUS_NAMES
 from kitetow.pump_baseline import (
     CycleStats,
@@ -254,6 +256,8 @@ def evaluate_pump_deep(
     duration: float | None = None,
     log: Callable[[str], None] = print,
     model: str | None = None,
+    test_wind: WindSpec | None = None,
+    out_dir: str | Path | None = None,
 ) -> dict[str, Any]:
     """Evaluate a deep-RL run of the pumping task (``deeprl.task = "pump"``) as
     :func:`evaluate_pump` evaluates a SARSA run: its model (``predict``, deterministic) flies
@@ -261,7 +265,11 @@ def evaluate_pump_deep(
     the same start and wind stream, :func:`kitetow.pump_baseline.fly_policy`), next to the
     feedback controller on that episode and the static pattern; writes ``pump_results.json``
     and ``cycle.png`` into ``run_dir``. ``model``: ``"final"`` or ``"best"``, by default the
-    run's ``deeprl.select``. Returns the results (mean cycle power [W], ...)."""
+    run's ``deeprl.select``. With ``test_wind`` every controller flies that wind instead of
+    the run's (the same start and seed) and the files go to ``out_dir`` (required; checked
+    with :func:`kitetow.analysis.evaluation.check_eval_dir` by the caller), with
+    ``wind.json`` naming the run and the wind. Returns the results (mean cycle power [W],
+    ..., ``wind``: the wind flown)."""
     from kitetow.deeprl.evaluate import load_deep_policy
     from kitetow.runs import load_run_config
 
@@ -271,6 +279,15 @@ def evaluate_pump_deep(
     config = load_run_config(run_dir)
     if config.deeprl is None or config.deeprl.task != "pump":
         raise PumpRunError(f"{run_dir}: not a deep-RL run of the pumping task (deeprl.task)")
+    algo = config.deeprl.algo
+    dest = run_dir
+    if test_wind is not None:
+        if out_dir is None:
+            raise ValueError("out_dir: needed with test_wind (never the run directory)")
+        config = test_wind.config_for(config)
+        dest = Path(out_dir)
+    elif out_dir is not None:
+        raise ValueError("out_dir: only with test_wind (the run's own results are in the run)")
     policy = load_deep_policy(run_dir, model=model)
     net = policy.model
 
@@ -282,7 +299,7 @@ def evaluate_pump_deep(
     static = baseline_cycles(config, PumpController(), seed=seed, duration=duration)
     pc = config.pump or PumpConfig()
     results: dict[str, Any] = {
-        "algo": config.deeprl.algo,
+        "algo": algo,
         "model": policy.meta.get("model"),
         "model_sha256": policy.model_sha256,
         "seed": seed,
@@ -293,9 +310,15 @@ def evaluate_pump_deep(
         "feedback_episode_mean_power_w": float(np.sum(fb_rec[:, REC_ENERGY]) / fb_rec[-1, REC_T]),
         "static": _stats_dict(static),
         "loyd": loyd_limit(config),
+        "wind": json.loads(wind_json(config)),
     }
-    write_json(run_dir / DEEP_RESULTS_FILE, results)
-    _save(cycle_figure(rec, f"learned ({config.deeprl.algo.upper()})"), run_dir / CYCLE_PNG)
+    if test_wind is not None:
+        from kitetow.analysis.evaluation import EVAL_WIND_FILE, wind_record
+
+        dest.mkdir(parents=True, exist_ok=True)
+        write_json(dest / EVAL_WIND_FILE, wind_record(run_dir, test_wind.name, config))
+    write_json(dest / DEEP_RESULTS_FILE, results)
+    _save(cycle_figure(rec, f"learned ({algo.upper()})"), dest / CYCLE_PNG)
     for name, st in (("learned", learned), ("feedback", feedback), ("static", static)):
         log(summary_line(name, st))
     return results

@@ -87,9 +87,8 @@ def evaluate_cmd(
     wind W and written to DIR (with DIR/wind.json, the run and the wind). Ctrl-C stops (files
     already written are kept).
     """
-    from kitetow.analysis.evaluation import EvalSettings, check_eval_dir, evaluate_run
+    from kitetow.analysis.evaluation import EvalSettings, evaluate_run
     from kitetow.analysis.reproduce import Reporter
-    from kitetow.config.wind_spec import WindSpec
     from kitetow.rl.evaluate import summary
     from kitetow.runs import load_run_config
 
@@ -102,7 +101,8 @@ def evaluate_cmd(
         if model not in MODEL_CHOICES:
             fail(f"--model {model!r}: valid: {', '.join(MODEL_CHOICES)}")
     if cfg.deeprl is not None and cfg.deeprl.task == "pump":
-        _evaluate_pump_deep(run, policy, episodes, length, seed, model)
+        test_wind = _test_wind(run, cfg, wind, out)
+        _evaluate_pump_deep(run, policy, episodes, length, seed, model, test_wind, out)
         return
     if protocol not in ("random", "paper"):
         fail(f"--protocol {protocol!r}: valid: random, paper")
@@ -119,18 +119,7 @@ def evaluate_cmd(
         every,
         switch_time,
     )
-    test_wind = None
-    if wind is not None:
-        test_wind = WindSpec.parse(wind, "--wind")
-        test_wind.config_for(cfg)  # the table is checked before the --out folder
-        if out is None:
-            fail(
-                f"--wind {wind}: give --out DIR for the evaluation in another wind "
-                f"({run / 'eval'} holds the run's own)"
-            )
-        check_eval_dir(run, out, test_wind, "--out")
-    elif out is not None:
-        fail(f"--out {out}: only with --wind (the run's own evaluation is written to RUN/eval)")
+    test_wind = _test_wind(run, cfg, wind, out)
     console.print(
         "loading the evaluation kernels (compiled on the first run after an install, ~15 s) ..."
     )
@@ -160,9 +149,30 @@ def evaluate_cmd(
     console.print(f"files: {folder}", markup=False, highlight=False, soft_wrap=True)
 
 
+def _test_wind(run: Path, cfg: Any, wind: str | None, out: Path | None) -> Any:
+    """The ``--wind`` of an evaluation in another wind (checked with its ``--out`` folder
+    before any work), or None."""
+    from kitetow.analysis.evaluation import check_eval_dir
+    from kitetow.config.wind_spec import WindSpec
+
+    if wind is None:
+        if out is not None:
+            fail(f"--out {out}: only with --wind (the run's own evaluation is written to RUN)")
+        return None
+    test_wind = WindSpec.parse(wind, "--wind")
+    test_wind.config_for(cfg)  # the table is checked before the --out folder
+    if out is None:
+        fail(
+            f"--wind {wind}: give --out DIR for the evaluation in another wind "
+            f"({run} holds the run's own)"
+        )
+    check_eval_dir(run, out, test_wind, "--out")
+    return test_wind
+
+
 def _evaluate_pump_deep(
     run: Path, policy: list[str] | None, episodes: int | None, length: float | None,
-    seed: int | None, model: str | None,
+    seed: int | None, model: str | None, test_wind: Any, out: Path | None,
 ) -> None:  # fmt: skip
     """A deep-RL run of the pumping task: the evaluation episode of ``kitetow pump evaluate``."""
     from kitetow.analysis.pump import DEEP_RESULTS_FILE, evaluate_pump_deep
@@ -174,9 +184,11 @@ def _evaluate_pump_deep(
     if length is not None:
         check_number("--length", length, gt=0)
     console.print("flying the evaluation episode (kernels load, ~15 s) ...")
+    dest = run if out is None else out
     evaluate_pump_deep(run, seed=0 if seed is None else seed, duration=length,
-                       log=printer(console), model=model)  # fmt: skip
-    console.print(f"results: {run / DEEP_RESULTS_FILE}", markup=False, highlight=False)
+                       log=printer(console), model=model, test_wind=test_wind,
+                       out_dir=out)  # fmt: skip
+    console.print(f"results: {dest / DEEP_RESULTS_FILE}", markup=False, highlight=False)
 
 
 def distill_cmd(
