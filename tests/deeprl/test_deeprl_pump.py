@@ -111,6 +111,16 @@ def test_cli_bad_task_and_algo(tmp_path: Path) -> None:
     assert "deeprl.algo" in r.output
 
 
+def _train_cli(cfg: Config, tmp_path: Path) -> tuple[Path, str]:
+    """``kitetow deeprl train`` of ``cfg`` into ``tmp_path/run``: the run and the output."""
+    path = tmp_path / "c.toml"
+    dump_config(cfg, path)
+    run = tmp_path / "run"
+    r = CliRunner().invoke(app, ["deeprl", "train", str(path), "--out", str(run), "--no-progress"])
+    assert r.exit_code == 0, r.output
+    return run, r.output
+
+
 def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> None:
     """With validation the pump run keeps its best model, ``kitetow deeprl evaluate`` flies it
     (select = "best"), and the score is the reel energy of the validation episodes over their
@@ -120,14 +130,10 @@ def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> 
     from kitetow.rl.pump_trainer import REC_ENERGY
 
     cfg = _pump_config(validation_episodes=2, validation_duration=2.0, select="best")
-    path = tmp_path / "c.toml"
-    dump_config(cfg, path)
-    run = tmp_path / "run"
+    run, output = _train_cli(cfg, tmp_path)
     runner = CliRunner()
-    r = runner.invoke(app, ["deeprl", "train", str(path), "--out", str(run), "--no-progress"])
-    assert r.exit_code == 0, r.output
-    assert "validation at 64 decisions: mean reel power [W]" in r.output
-    assert "best validation: mean reel power [W]" in r.output
+    assert "validation at 64 decisions: mean reel power [W]" in output
+    assert "best validation: mean reel power [W]" in output
     ck = Checkpoint.load(run)
     best = ck.best
     assert best is not None
@@ -154,13 +160,8 @@ def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> 
 def test_cli_evaluates_a_pump_run_in_another_wind(tmp_path: Path) -> None:
     """``--wind W --out DIR``: the model and the controllers fly W from the same start, the
     files go to DIR with ``wind.json``; the run's own results are not touched."""
-    cfg = _pump_config(total=64)
-    path = tmp_path / "c.toml"
-    dump_config(cfg, path)
-    run = tmp_path / "run"
+    run, _ = _train_cli(_pump_config(total=64), tmp_path)
     runner = CliRunner()
-    r = runner.invoke(app, ["deeprl", "train", str(path), "--out", str(run), "--no-progress"])
-    assert r.exit_code == 0, r.output
     r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--length", "2"])
     assert r.exit_code == 0, r.output
     own = json.loads((run / "pump_results.json").read_text())
