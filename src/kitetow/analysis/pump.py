@@ -270,7 +270,7 @@ def evaluate_pump_deep(
     with :func:`kitetow.analysis.evaluation.check_eval_dir` by the caller), with
     ``wind.json`` naming the run and the wind. Returns the results (mean cycle power [W],
     ..., ``wind``: the wind flown)."""
-    from kitetow.deeprl.evaluate import load_deep_policy
+    from kitetow.deeprl.evaluate import discrete_actor, load_deep_policy
     from kitetow.runs import load_run_config
 
     run_dir = Path(run_dir)
@@ -289,12 +289,7 @@ def evaluate_pump_deep(
     elif out_dir is not None:
         raise ValueError("out_dir: only with test_wind (the run's own results are in the run)")
     policy = load_deep_policy(run_dir, model=model)
-    net = policy.model
-
-    def act(obs: NDArray[np.float32]) -> int:
-        return int(np.asarray(net.predict(obs, deterministic=True)[0]).reshape(()))
-
-    learned, rec = fly_policy(config, act, seed=seed, duration=duration)
+    learned, rec = fly_policy(config, discrete_actor(policy.model), seed=seed, duration=duration)
     feedback, fb_rec = feedback_cycles(config, seed=seed, duration=duration)
     static = baseline_cycles(config, PumpController(), seed=seed, duration=duration)
     pc = config.pump or PumpConfig()

@@ -153,6 +153,16 @@ class DeepPolicy:
         return d
 
 
+def discrete_actor(model: Any) -> Callable[[NDArray[np.float32]], int]:
+    """``model``'s deterministic choice for one observation, as an action index (the
+    ``act`` of :func:`kitetow.pump_baseline.fly_policy`)."""
+
+    def act(obs: NDArray[np.float32]) -> int:
+        return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
+
+    return act
+
+
 def file_sha256(path: str | Path) -> str:
     """SHA-256 of a file's bytes."""
     h = hashlib.sha256()

@@ -481,12 +481,11 @@ class Validator:
     def score(self, model: Any) -> float:
         """The validation score of ``model`` (anything with ``predict``)."""
         if self.pump:
+            from kitetow.deeprl.evaluate import discrete_actor
             from kitetow.pump_baseline import fly_policy
             from kitetow.rl.pump_trainer import REC_ENERGY
 
-            def act(obs: NDArray[np.float32]) -> int:
-                return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
-
+            act = discrete_actor(model)
             energy = 0.0
             for i in range(self.n_episodes):
                 _, rec = fly_policy(
