@@ -94,7 +94,7 @@ def evaluate_cmd(
 
     cfg = load_run_config(run)
     if model is not None:
-        from kitetow.deeprl.runs import MODEL_CHOICES
+        from kitetow.config.deeprl import MODEL_CHOICES
 
         if cfg.deeprl is None:
             fail(f"--model {model}: only for deep-RL runs ({run} is a SARSA run)")

@@ -12,7 +12,7 @@ may not import :mod:`kitetow.env`; the tests check they are the environment's.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
@@ -28,6 +28,9 @@ ALGO_ACTIONS: dict[str, tuple[str, ...]] = {
 }
 #: Tasks a deep-RL run trains on: ``kitetow/KiteTow-v0`` or ``kitetow/KitePump-v0``.
 TASKS: tuple[str, ...] = ("tow", "pump")
+#: The models of a deep-RL run an evaluation can fly (``deeprl.select``, ``--model``).
+ModelChoice = Literal["final", "best"]
+MODEL_CHOICES: tuple[str, ...] = get_args(ModelChoice)
 #: Algorithms that fit the pumping task's Discrete(27) actions.
 PUMP_ALGOS: tuple[str, ...] = tuple(a for a, acts in ALGO_ACTIONS.items() if "discrete" in acts)
 #: Features of the environment's Box observation (:data:`kitetow.env.BOX_FEATURES`).
@@ -129,7 +132,7 @@ class DeepRLConfig(StrictModel):
             "pump.duration (pumping) [s]"
         ),
     )
-    select: Literal["final", "best"] = Field(
+    select: ModelChoice = Field(
         "final",
         description=(
             "the model that evaluations of the run fly: 'final' (model.zip) or 'best' (the "

@@ -66,6 +66,7 @@ from kitetow._run_files import (
     part_name,
 )
 from kitetow.config import Config, PumpConfig
+from kitetow.config.deeprl import MODEL_CHOICES
 from kitetow.deeprl.algos import (
     OFF_POLICY,
     deeprl_section,
@@ -421,10 +422,6 @@ def best_model_path(run_dir: str | Path) -> Path:
     raise RunError(
         f"{run_dir}: no validated model (deeprl.validation_episodes = 0, or no checkpoint yet)"
     )
-
-
-#: The models of a deep-RL run an evaluation can fly (``deeprl.select``).
-MODEL_CHOICES: tuple[str, ...] = ("final", "best")
 
 
 def selected_model_path(run_dir: str | Path, config: Config, which: str | None = None) -> Path:
