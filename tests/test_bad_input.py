@@ -240,6 +240,7 @@ CASES: list[Case] = [
     Case("3", "evaluate run --seed -3 --no-progress", "run", "--seed -3: expected"),
     Case("3", "evaluate run --protocol odd --no-progress", "run", "--protocol 'odd': valid"),
     Case("3", "evaluate run --model best --no-progress", "run", "--model best: only for deep-RL"),
+    Case("3", "evaluate run --stochastic --no-progress", "run", "--stochastic: only for deep-RL runs"),
     Case("3", "evaluate run --wind storm --out o --no-progress", "run", "--wind 'storm': not a wind kind (constant, linear"),
     Case("3", "evaluate run --wind w.toml --out o --no-progress", "run", "w.toml: wind.speed = 3: unknown key", {"w.toml": "[wind]\nkind = 'constant'\nspeed = 3\n"}),
     Case("3", "evaluate run --wind w.toml --out o --no-progress", "run", "w.toml: wind.z0 = -1.0: Input should be greater than 0", {"w.toml": "[wind]\nkind = 'log'\nz0 = -1.0\n"}),

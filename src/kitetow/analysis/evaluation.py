@@ -562,12 +562,14 @@ def evaluate_run(
     log: Callable[[str], None] | None = None,
     source: str = "policy",
     deep_model: str | None = None,
+    deep_stochastic: bool | None = None,
 ) -> dict[str, xr.Dataset]:
     """Evaluate the named policies (or files) of a run on the same test episodes.
 
     In a deep-RL run ``learned`` is its model: ``deep_model`` ``"final"`` or ``"best"``
     (:func:`kitetow.deeprl.evaluate.load_deep_policy`), by default the run's
-    ``deeprl.select``; a SARSA run refuses ``deep_model``.
+    ``deeprl.select``; ``deep_stochastic`` makes it draw its actions from its distribution
+    (default the run's ``deeprl.stochastic``). A SARSA run refuses both.
 
     ``distilled`` and ``mixed`` use the run's ``distilled.toml``; when it is missing (or with
     ``refit``) it is fitted first from the learned policy's evaluation (made if needed).
@@ -610,6 +612,11 @@ def evaluate_run(
     deep = config.deeprl is not None
     if deep_model is not None and not deep:
         raise ValueError(f"{run_dir}: model {deep_model!r}: only a deep-RL run has models")
+    if deep_stochastic is not None and not deep:
+        raise ValueError(
+            f"{run_dir}: stochastic = {deep_stochastic}: only a deep-RL run has a stochastic "
+            "policy (a SARSA run's is greedy)"
+        )
     if deep:
         for spec in policies:
             if spec == "mixed":
@@ -633,7 +640,7 @@ def evaluate_run(
         if not deep:
             return Policy.learned(q)
         if deep_policy is None:
-            deep_policy = load_deep_policy(run_dir, model=deep_model)
+            deep_policy = load_deep_policy(run_dir, model=deep_model, stochastic=deep_stochastic)
         return deep_policy
 
     def build(spec: str) -> Policy | DeepPolicy:

@@ -258,6 +258,7 @@ def evaluate_pump_deep(
     model: str | None = None,
     test_wind: WindSpec | None = None,
     out_dir: str | Path | None = None,
+    stochastic: bool | None = None,
 ) -> dict[str, Any]:
     """Evaluate a deep-RL run of the pumping task (``deeprl.task = "pump"``) as
     :func:`evaluate_pump` evaluates a SARSA run: its model (``predict``, deterministic) flies
@@ -265,7 +266,9 @@ def evaluate_pump_deep(
     the same start and wind stream, :func:`kitetow.pump_baseline.fly_policy`), next to the
     feedback controller on that episode and the static pattern; writes ``pump_results.json``
     and ``cycle.png`` into ``run_dir``. ``model``: ``"final"`` or ``"best"``, by default the
-    run's ``deeprl.select``. With ``test_wind`` every controller flies that wind instead of
+    run's ``deeprl.select``; ``stochastic``: draw the model's actions from its distribution
+    (:func:`kitetow.deeprl.evaluate.discrete_actor`), default the run's ``deeprl.stochastic``.
+    With ``test_wind`` every controller flies that wind instead of
     the run's (the same start and seed) and the files go to ``out_dir`` (required; checked
     with :func:`kitetow.analysis.evaluation.check_eval_dir` by the caller), with
     ``wind.json`` naming the run and the wind. Returns the results (mean cycle power [W],
@@ -288,8 +291,9 @@ def evaluate_pump_deep(
         dest = Path(out_dir)
     elif out_dir is not None:
         raise ValueError("out_dir: only with test_wind (the run's own results are in the run)")
-    policy = load_deep_policy(run_dir, model=model)
-    learned, rec = fly_policy(config, discrete_actor(policy.model), seed=seed, duration=duration)
+    policy = load_deep_policy(run_dir, model=model, stochastic=stochastic)
+    act = discrete_actor(policy.model, policy.stochastic, seed)
+    learned, rec = fly_policy(config, act, seed=seed, duration=duration)
     feedback, fb_rec = feedback_cycles(config, seed=seed, duration=duration)
     static = baseline_cycles(config, PumpController(), seed=seed, duration=duration)
     pc = config.pump or PumpConfig()
@@ -297,6 +301,7 @@ def evaluate_pump_deep(
         "algo": algo,
         "model": policy.meta.get("model"),
         "model_sha256": policy.model_sha256,
+        "actions": "stochastic" if policy.stochastic else "deterministic",
         "seed": seed,
         "evaluation_duration_s": pc.duration if duration is None else duration,
         "learned": _stats_dict(learned),

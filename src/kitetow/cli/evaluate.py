@@ -76,12 +76,21 @@ def evaluate_cmd(
             "one; default the run's deeprl.select)"
         ),
     ] = None,
+    stochastic: Annotated[
+        bool | None,
+        typer.Option(
+            "--stochastic/--deterministic",
+            help="deep-RL run (PPO): draw the model's actions from its distribution, or take "
+            "the most likely (default the run's deeprl.stochastic)",
+        ),
+    ] = None,
     progress: Annotated[bool, typer.Option(help="show progress bars")] = True,
 ) -> None:
     """Greedy rollouts of a trained run on test episodes; writes RUN/eval/POLICY.nc.
 
     Every policy sees the same test episodes (same seed). In a deep-RL run, 'learned' is its
-    model (predict, deterministic) on those episodes; 'mixed' needs a Q table. Per episode: distance along x, path
+    model on those episodes (its most likely actions, or with --stochastic draws from a stream
+    per episode); 'mixed' needs a Q table. Per episode: distance along x, path
     length, crash flag and time, mean traction power; per decision the observation and action;
     a decimated trajectory. With --wind W --out DIR the same test episodes are flown in the
     wind W and written to DIR (with DIR/wind.json, the run and the wind). Ctrl-C stops (files
@@ -100,9 +109,20 @@ def evaluate_cmd(
             fail(f"--model {model}: only for deep-RL runs ({run} is a SARSA run)")
         if model not in MODEL_CHOICES:
             fail(f"--model {model!r}: valid: {', '.join(MODEL_CHOICES)}")
+    if stochastic is not None:
+        from kitetow.config.deeprl import STOCHASTIC_ALGOS
+
+        flag = "--stochastic" if stochastic else "--deterministic"
+        if cfg.deeprl is None:
+            fail(f"{flag}: only for deep-RL runs ({run} is a SARSA run, its policy is greedy)")
+        if stochastic and cfg.deeprl.algo not in STOCHASTIC_ALGOS:
+            fail(
+                f"{flag}: algo {cfg.deeprl.algo} has no action distribution to draw from "
+                f"(valid for: {', '.join(STOCHASTIC_ALGOS)})"
+            )
     if cfg.deeprl is not None and cfg.deeprl.task == "pump":
         test_wind = _test_wind(run, cfg, wind, out)
-        _evaluate_pump_deep(run, policy, episodes, length, seed, model, test_wind, out)
+        _evaluate_pump_deep(run, policy, episodes, length, seed, model, test_wind, out, stochastic)
         return
     if protocol not in ("random", "paper"):
         fail(f"--protocol {protocol!r}: valid: random, paper")
@@ -128,7 +148,7 @@ def evaluate_cmd(
             evals = evaluate_run(
                 run, names, settings, fit_method=cast(Any, method), progress_factory=factory,
                 log=printer(console), source="--policy", test_wind=test_wind, eval_dir=out,
-                deep_model=model,
+                deep_model=model, deep_stochastic=stochastic,
             )  # fmt: skip
     except KeyboardInterrupt:
         console.print("interrupted", style="yellow")
@@ -173,6 +193,7 @@ def _test_wind(run: Path, cfg: Any, wind: str | None, out: Path | None) -> Any:
 def _evaluate_pump_deep(
     run: Path, policy: list[str] | None, episodes: int | None, length: float | None,
     seed: int | None, model: str | None, test_wind: Any, out: Path | None,
+    stochastic: bool | None = None,
 ) -> None:  # fmt: skip
     """A deep-RL run of the pumping task: the evaluation episode of ``kitetow pump evaluate``."""
     from kitetow.analysis.pump import DEEP_RESULTS_FILE, evaluate_pump_deep
@@ -187,7 +208,7 @@ def _evaluate_pump_deep(
     dest = run if out is None else out
     evaluate_pump_deep(run, seed=0 if seed is None else seed, duration=length,
                        log=printer(console), model=model, test_wind=test_wind,
-                       out_dir=out)  # fmt: skip
+                       out_dir=out, stochastic=stochastic)  # fmt: skip
     console.print(f"results: {dest / DEEP_RESULTS_FILE}", markup=False, highlight=False)
 
 

@@ -28,6 +28,9 @@ ALGO_ACTIONS: dict[str, tuple[str, ...]] = {
 }
 #: Tasks a deep-RL run trains on: ``kitetow/KiteTow-v0`` or ``kitetow/KitePump-v0``.
 TASKS: tuple[str, ...] = ("tow", "pump")
+#: Algorithms whose policy is a distribution to draw actions from (``deeprl.stochastic``).
+STOCHASTIC_ALGOS: tuple[str, ...] = ("ppo",)
+
 #: The models of a deep-RL run an evaluation can fly (``deeprl.select``, ``--model``).
 ModelChoice = Literal["final", "best"]
 MODEL_CHOICES: tuple[str, ...] = get_args(ModelChoice)
@@ -119,9 +122,9 @@ class DeepRLConfig(StrictModel):
         0,
         ge=0,
         description=(
-            "episodes the deterministic policy flies at every checkpoint, from starts and wind "
-            "streams of their own (not the test episodes'); the best model so far is kept as "
-            "best_model.zip (0: no validation) [-]"
+            "episodes the policy flies at every checkpoint (acting as deeprl.stochastic says), "
+            "from starts and wind streams of their own (not the test episodes'); the best model "
+            "so far is kept as best_model.zip (0: no validation) [-]"
         ),
     )
     validation_duration: float | None = Field(
@@ -138,6 +141,14 @@ class DeepRLConfig(StrictModel):
             "the model that evaluations of the run fly: 'final' (model.zip) or 'best' (the "
             "best validation score: mean distance for towing, mean reel power over the episode "
             "for pumping; needs validation_episodes > 0) [-]"
+        ),
+    )
+    stochastic: bool = Field(
+        False,
+        description=(
+            "validations and evaluations draw each action from the policy's action "
+            "distribution (a numpy stream per episode, reproducible; ppo only) instead of "
+            "taking its most likely action [-]"
         ),
     )
     torch_threads: int = Field(
@@ -208,6 +219,13 @@ class DeepRLConfig(StrictModel):
                 "{key} = {value}: a best model needs validations (set deeprl.validation_episodes)",
                 {"key": "deeprl.select", "value": "'best'"},
             )
+        if self.stochastic and self.algo not in STOCHASTIC_ALGOS:
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: algo {algo} has no action distribution to draw from; use {need}",
+                {"key": "deeprl.stochastic", "value": "true", "algo": repr(self.algo),
+                 "need": " or ".join(repr(a) for a in STOCHASTIC_ALGOS)},
+            )  # fmt: skip
         if self.task == "pump":
             self._check_pump()
         if self.features is not None and self.observation != "box":

@@ -17,7 +17,10 @@ for Box commands on the grid).
 The model chooses with ``predict(deterministic=True)``, one forward pass per block of
 ``chunk`` episodes and decision, always on ``chunk`` rows (finished and missing episodes keep
 a placeholder row), so an episode's actions do not depend on the other episodes or on their
-number. The records (per episode, per decision and the trajectory) and the dataset are those
+number. A *stochastic* policy (``DeepPolicy.stochastic``, ``deeprl.stochastic``) draws each
+action from the model's action distribution instead (:class:`ActionSampler`), with a numpy
+stream of its own per episode (:func:`action_stream`), so the draws do not depend on the
+other episodes either and the evaluation is reproducible. The records (per episode, per decision and the trajectory) and the dataset are those
 of the tabular evaluation (:func:`kitetow.rl.evaluate.records_dataset`), so
 :func:`kitetow.rl.evaluate.summary`, the figures and ``kitetow evaluate`` read them alike. For
 a Box policy ``dec_action`` is the grid move its command made (the change of the nearest grid
@@ -121,6 +124,9 @@ class DeepPolicy:
         model was trained with.
     model_sha256
         SHA-256 of the model file (an evaluation is reused only for the same model).
+    stochastic
+        Draw the actions from the model's action distribution (:class:`ActionSampler`)
+        instead of taking its most likely one (``predict(deterministic=True)``).
     """
 
     name: str
@@ -131,6 +137,7 @@ class DeepPolicy:
     action: str = "discrete"
     model_sha256: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
+    stochastic: bool = False
     #: No Q table (for the checks that compare evaluations of tabular policies).
     q: None = None
 
@@ -145,6 +152,7 @@ class DeepPolicy:
             "name": self.name, "kind": self.kind, "algo": self.algo,
             "observation": self.observation, "action": self.action,
             "model_sha256": self.model_sha256,
+            "actions": "stochastic" if self.stochastic else "deterministic",
         }  # fmt: skip
         if self.features is not None:
             d["features"] = list(self.features)
@@ -153,9 +161,106 @@ class DeepPolicy:
         return d
 
 
-def discrete_actor(model: Any) -> Callable[[NDArray[np.float32]], int]:
-    """``model``'s deterministic choice for one observation, as an action index (the
-    ``act`` of :func:`kitetow.pump_baseline.fly_policy`)."""
+#: Tag of the action streams of stochastic policies (ASCII "act"), beside an episode's seed.
+ACTION_TAG = 0x616374
+
+
+def action_stream(seed: int, episode: int | None = None) -> np.random.Generator:
+    """The stream a stochastic policy draws its actions from in the episode of ``seed``
+    (``episode``: its index among the episodes of one evaluation seed, towing): a generator of
+    its own, SeedSequence of (``seed``, :data:`ACTION_TAG`, ``episode``), independent of the
+    episode's start and wind streams."""
+    key = [int(seed), ACTION_TAG] + ([] if episode is None else [int(episode)])
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(key)))
+
+
+class ActionSampler:
+    """Draws actions from a stable-baselines3 model's action distribution with numpy streams.
+
+    stable-baselines3's ``predict(deterministic=False)`` samples with torch's process-wide
+    generator, so the actions would depend on everything else that draws from it (and on how
+    the observations are batched). This sampler asks the policy for the distribution
+    (``policy.get_distribution``, one forward pass for a block of observations) and draws
+    each row's action from a generator the caller passes per row: a categorical distribution
+    (Discrete actions) by inverting its cumulative probabilities with one uniform number, a
+    diagonal Gaussian (Box actions) as mean + std * normal, clipped to the model's action
+    space as ``predict`` clips. Models without such a distribution (DQN, SAC, TD3, or PPO with
+    ``use_sde``) are refused with a message naming the distribution.
+    """
+
+    def __init__(self, model: Any, name: str = "learned") -> None:
+        self.model = model
+        self.name = name
+        policy = getattr(model, "policy", None)
+        if policy is None or not hasattr(policy, "get_distribution"):
+            raise ValueError(
+                f"policy {name!r}: stochastic actions need a model with an action distribution "
+                f"(PPO); {type(model).__name__} has none (deeprl.stochastic)"
+            )
+        self.policy = policy
+
+    def _distribution(self, obs: Any) -> tuple[str, NDArray[np.float64], NDArray[np.float64]]:
+        import torch
+        from stable_baselines3.common.distributions import (
+            CategoricalDistribution,
+            DiagGaussianDistribution,
+        )
+
+        self.policy.set_training_mode(False)
+        obs_t, _ = self.policy.obs_to_tensor(obs)
+        with torch.no_grad():
+            dist = self.policy.get_distribution(obs_t)
+        if isinstance(dist, CategoricalDistribution):
+            probs = dist.distribution.probs.cpu().numpy().astype(np.float64)
+            return "categorical", probs, probs
+        if type(dist) is DiagGaussianDistribution:
+            mean = dist.distribution.mean.cpu().numpy().astype(np.float64)
+            std = dist.distribution.stddev.cpu().numpy().astype(np.float64)
+            return "gaussian", mean, std
+        raise ValueError(
+            f"policy {self.name!r}: stochastic actions need a categorical or diagonal Gaussian "
+            f"action distribution; the model has {type(dist).__name__} (deeprl.kwargs.use_sde?)"
+        )
+
+    def sample(
+        self, obs: Any, streams: list[np.random.Generator | None]
+    ) -> NDArray[np.float64] | NDArray[np.int64]:
+        """Actions for a block of observations: row ``i`` drawn from ``streams[i]``, or the
+        distribution's mode where that is None (a placeholder row; its stream is untouched).
+        ``(n,)`` action indices (categorical) or ``(n, d)`` actions in the model's action
+        space (Gaussian)."""
+        kind, a, b = self._distribution(obs)
+        if kind == "categorical":
+            out = np.argmax(a, axis=1).astype(np.int64)
+            for i, gen in enumerate(streams):
+                if gen is not None:
+                    cdf = np.cumsum(a[i])
+                    k = int(np.searchsorted(cdf, gen.random() * cdf[-1], side="right"))
+                    out[i] = min(k, a.shape[1] - 1)
+            return out
+        act = a.copy()
+        for i, gen in enumerate(streams):
+            if gen is not None:
+                act[i] = a[i] + b[i] * gen.standard_normal(a.shape[1])
+        space = self.model.action_space
+        return np.clip(act, space.low, space.high)
+
+
+def discrete_actor(
+    model: Any, stochastic: bool = False, seed: int = 0
+) -> Callable[[NDArray[np.float32]], int]:
+    """``model``'s choice for one observation, as an action index (the ``act`` of
+    :func:`kitetow.pump_baseline.fly_policy`): its most likely action, or with ``stochastic``
+    a draw from its distribution (:class:`ActionSampler`) with the stream
+    :func:`action_stream` of the episode's ``seed``. Build one actor per episode."""
+    if stochastic:
+        sampler = ActionSampler(model)
+        streams: list[np.random.Generator | None] = [action_stream(seed)]
+
+        def draw(obs: NDArray[np.float32]) -> int:
+            return int(sampler.sample(obs.reshape(1, -1), streams)[0])
+
+        return draw
 
     def act(obs: NDArray[np.float32]) -> int:
         return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
@@ -173,11 +278,15 @@ def file_sha256(path: str | Path) -> str:
 
 
 def load_deep_policy(
-    run_dir: str | Path, name: str = "learned", model: str | None = None
+    run_dir: str | Path,
+    name: str = "learned",
+    model: str | None = None,
+    stochastic: bool | None = None,
 ) -> DeepPolicy:
     """The policy of a deep-RL run: ``model`` ``"final"`` (the final model, or the last
     checkpoint's) or ``"best"`` (the best validated one), by default the run's
-    ``deeprl.select``; ``meta["model"]`` names the file."""
+    ``deeprl.select``; ``meta["model"]`` names the file. ``stochastic``: draw the actions
+    from the model's distribution (default the run's ``deeprl.stochastic``)."""
     from kitetow.deeprl.runs import selected_model_path
     from kitetow.runs import load_run_config
 
@@ -187,6 +296,7 @@ def load_deep_policy(
     return DeepPolicy(
         name, load_model(config, path), dc.algo, dc.observation, dc.features, dc.action_kind,
         file_sha256(path), meta={"model": path.name},
+        stochastic=dc.stochastic if stochastic is None else bool(stochastic),
     )  # fmt: skip
 
 
@@ -223,8 +333,9 @@ def evaluate_deep(
     t_ep, seed, wind = eval_defaults(config, duration, seed, wind)
     ic, env_rng, _, offset = episode_streams(config, n_ep, seed, protocol, wind)
     recs = fly_episodes(
-        config, policy, wind, ic, env_rng, t_ep, every=every, chunk=chunk, progress=progress
-    )
+        config, policy, wind, ic, env_rng, t_ep, every=every, chunk=chunk, progress=progress,
+        action_seed=seed,
+    )  # fmt: skip
     return records_dataset(
         config, policy, wind, recs, seed=seed, protocol=protocol, duration=t_ep, every=every,
         offset_range=offset,
@@ -242,9 +353,11 @@ def fly_episodes(
     every: int = 2,
     chunk: int = 256,
     progress: Callable[[int, int], None] | None = None,
+    action_seed: int = 0,
 ) -> EpisodeRecords:
     """One episode per row of ``env_rng`` (advanced in place), as the records of
-    :func:`kitetow.rl.evaluate.run_episodes` (every episode recorded).
+    :func:`kitetow.rl.evaluate.run_episodes` (every episode recorded). A stochastic
+    ``policy`` draws episode ``i``'s actions from ``action_stream(action_seed, i)``.
 
     ``ic`` is the initial-condition vector, ``duration`` the episode length [s], ``every``
     the trajectory sampling interval [decisions]. All episodes advance together, one call of
@@ -343,6 +456,10 @@ def fly_episodes(
 
     observe(everyone)
     running = np.ones(n_ep, dtype=np.bool_)
+    sampler = ActionSampler(policy.model, policy.name) if policy.stochastic else None
+    streams: list[np.random.Generator | None] = (
+        [action_stream(action_seed, i) for i in range(n_ep)] if sampler else []
+    )
     beta = np.zeros(n_ep)  # at rest no step has run (see kitetow.rl.spaces)
     ret = np.zeros(n_ep)
     path = np.zeros(n_ep)
@@ -353,9 +470,16 @@ def fly_episodes(
         run = np.flatnonzero(running)
         for b in np.unique(run // chunk).tolist():
             lo = b * chunk
-            chosen[lo : lo + chunk] = _predict(
-                policy, obs[lo : lo + chunk], box_act, setup.action_space
-            )
+            block = obs[lo : lo + chunk]
+            if sampler is not None:  # draws for the running episodes of the block only
+                live = [
+                    streams[i] if i < n_ep and running[i] else None for i in range(lo, lo + chunk)
+                ]
+                chosen[lo : lo + chunk] = _checked(
+                    policy, sampler.sample(block, live), chunk, box_act, setup.action_space
+                )
+            else:
+                chosen[lo : lo + chunk] = _predict(policy, block, box_act, setup.action_space)
         ia = s[run, S_IALPHA].astype(np.int64)
         ip = s[run, S_IPSI].astype(np.int64)
         ib = res[run, V_OBS].astype(np.int64) % n_beta  # the bin of the observed beta
@@ -422,8 +546,12 @@ def _predict(policy: DeepPolicy, obs: Any, box: bool, env_space: Any) -> Any:
     ``env_space``'s bounds, :func:`_to_env_bounds`), ``(n,)`` integers in [0, 9) for Discrete
     ones."""
     actions, _ = policy.model.predict(obs, deterministic=True)
+    return _checked(policy, actions, obs.shape[0], box, env_space)
+
+
+def _checked(policy: DeepPolicy, actions: Any, n: int, box: bool, env_space: Any) -> Any:
+    """:func:`_predict`'s checks and mapping of ``n`` actions of the model."""
     a = np.asarray(actions)
-    n = obs.shape[0]
     if box:
         a = a.reshape(n, -1) if a.size == 2 * n else a
         if a.shape != (n, 2) or not np.all(np.isfinite(a)):

@@ -22,8 +22,8 @@ the previous checkpoint removed. A run killed at any moment therefore resumes fr
 checkpoint; metrics parts written after it are deleted on resume and their decisions run again.
 
 With ``deeprl.validation_episodes`` > 0 every checkpoint (except one written by Ctrl-C or at
-the end of a slice) first flies the model's deterministic policy on validation episodes of
-its own seed (:func:`validation_seed`; not the test episodes) and scores it (:class:`Validator`);
+the end of a slice) first flies the model's policy (its most likely actions, or draws with
+``deeprl.stochastic``) on validation episodes of its own seed (:func:`validation_seed`; not the test episodes) and scores it (:class:`Validator`);
 the history of the scores is in ``checkpoint.json`` (and ``summary.json``), and a model that
 beats every earlier score is saved as the checkpoint's best model, under a new name, with the
 same atomic order. ``deeprl.select = "best"`` makes the evaluations fly it.
@@ -449,7 +449,8 @@ def validation_seed(seed: int) -> int:
 
 
 class Validator:
-    """Flies a model's deterministic policy on the run's validation episodes and scores it.
+    """Flies a model's policy (deterministic, or with ``deeprl.stochastic`` drawn from its
+    distribution) on the run's validation episodes and scores it.
 
     Towing: ``deeprl.validation_episodes`` episodes of the tabular evaluation
     (:func:`kitetow.deeprl.evaluate.evaluate_deep`, random protocol, seed
@@ -476,26 +477,30 @@ class Validator:
         return "mean reel power [W]" if self.pump else "mean distance [m]"
 
     def score(self, model: Any) -> float:
-        """The validation score of ``model`` (anything with ``predict``)."""
+        """The validation score of ``model`` (anything with ``predict``; with
+        ``deeprl.stochastic`` a model with an action distribution, whose draws come from each
+        episode's own stream, :func:`kitetow.deeprl.evaluate.action_stream`)."""
+        dc = deeprl_section(self.config)
         if self.pump:
             from kitetow.deeprl.evaluate import discrete_actor
             from kitetow.pump_baseline import fly_policy
             from kitetow.rl.pump_trainer import REC_ENERGY
 
-            act = discrete_actor(model)
             energy = 0.0
             for i in range(self.n_episodes):
+                seed = self.seed + i
+                act = discrete_actor(model, dc.stochastic, seed)
                 _, rec = fly_policy(
-                    self.config, act, wind=self.wind, duration=self.duration, seed=self.seed + i
+                    self.config, act, wind=self.wind, duration=self.duration, seed=seed
                 )
                 energy += float(np.sum(rec[:, REC_ENERGY]))
             return energy / (self.n_episodes * self.duration)
         from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep
 
-        dc = deeprl_section(self.config)
         policy = DeepPolicy(
-            "validation", model, dc.algo, dc.observation, dc.features, dc.action_kind
-        )
+            "validation", model, dc.algo, dc.observation, dc.features, dc.action_kind,
+            stochastic=dc.stochastic,
+        )  # fmt: skip
         ds = evaluate_deep(
             self.config, policy, n_episodes=self.n_episodes, duration=self.duration,
             seed=self.seed, wind=self.wind,
