@@ -10,7 +10,13 @@ from gymnasium.utils.env_checker import check_env
 
 import kitetow  # noqa: F401 (registers the ids)
 from kitetow.physics.pump import N_PUMP_ACTIONS, Q_L
-from kitetow.pump_baseline import PumpController, baseline_cycles, fly_policy, pump_preset
+from kitetow.pump_baseline import (
+    PumpController,
+    baseline_cycles,
+    fly_policies,
+    fly_policy,
+    pump_preset,
+)
 from kitetow.pump_env import PUMP_FEATURES, KitePumpEnv
 from kitetow.rl.pump_trainer import G_PHASE, HEADING_EDGES, N_PHASES, REC_REEL, PumpTrainer
 
@@ -83,6 +89,21 @@ def test_the_observation_holds_the_sarsa_state_and_the_reward_is_sarsas() -> Non
 
     _, got = fly_policy(cfg, act, seed=5, duration=20.0)
     np.testing.assert_array_equal(got, want)
+    # side by side (one call of the policy per decision for every episode): each episode is
+    # still its own rollout, whatever the others do and however long they last
+    seeds = [5, 11, 12, 13]
+    lives: list[np.ndarray] = []
+
+    def block(obs: np.ndarray, running: np.ndarray) -> list[int]:
+        lives.append(running)
+        return [act(o) for o in obs]
+
+    flights = fly_policies(cfg, block, seeds, duration=20.0)
+    for seed, (stats, rec) in zip(seeds, flights, strict=True):
+        np.testing.assert_array_equal(rec, trainer.rollout(q=q, seed=seed, duration=20.0))
+        assert stats == fly_policy(cfg, act, seed=seed, duration=20.0)[0]
+    assert len(lives) == max(len(rec) for _, rec in flights)
+    assert [int(np.sum([r[i] for r in lives])) for i in range(4)] == [len(r) for _, r in flights]
     assert len(set(got[:, REC_REEL])) == 3  # reels out, holds and reels in
     pc = cfg.pump
     assert pc is not None

@@ -19,7 +19,7 @@ reel-out / reel-in time split.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
 
@@ -344,38 +344,79 @@ def fly_policy(
     policy) for one episode of ``config``: the episode of :meth:`PumpTrainer.rollout` with the
     same ``seed`` and ``duration`` [s] (the start and the wind's stream of
     ``kitetow pump evaluate``, so its statistics sit next to the learned SARSA policy's and the
-    feedback controller's). Every decision is one call of the environment's compiled step
-    (:func:`kitetow.pump_env.pump_env_step`); returns the cycle statistics and the ``REC_*``
-    rows."""
+    feedback controller's). :func:`fly_policies` for one episode; returns the cycle
+    statistics and the ``REC_*`` rows."""
+
+    def block(obs: NDArray[np.float32], running: NDArray[np.bool_]) -> list[int]:
+        return [int(act(obs[0]))]
+
+    return fly_policies(config, block, [seed], wind=wind, duration=duration)[0]
+
+
+def fly_policies(
+    config: Config,
+    act: Callable[[NDArray[np.float32], NDArray[np.bool_]], object],
+    seeds: Sequence[int],
+    *,
+    wind: WindSource | None = None,
+    duration: float | None = None,
+) -> list[tuple[CycleStats, NDArray[np.float64]]]:
+    """Fly one episode of :func:`fly_policy` per seed, side by side: at every decision
+    ``act(obs, running)`` gets the observations of all the episodes (an ``(n, 14)`` float32
+    block; a finished episode keeps its last row, ``running`` is False there) and returns
+    ``n`` actions 0..26 (those of finished episodes are ignored), so a model makes one forward
+    pass per decision for all of them. Every decision of every episode is one call of the
+    environment's compiled step (:func:`kitetow.pump_env.pump_env_step`) with that episode's
+    own state and streams, so an episode flies as it would alone for the same actions.
+    Returns (cycle statistics, ``REC_*`` rows) per seed."""
     trainer = PumpTrainer(config, wind)
     env = KitePumpEnv(config, wind=trainer.wind, duration=duration)
     pa = env.arrays
     _, gp, low, high, tk = env.kernel_constants
-    s, g = np.zeros(N_PUMP_STATE), np.zeros(N_G)
-    out, res = np.zeros(N_PUMP_OUT), np.zeros(N_PV)
-    rng = seed_states(np.random.SeedSequence(seed), 1)[0].copy()
-    start_rollout(s, g, trainer.ic, rng, pa.cl.shape[0], pa.psi.shape[0])
-    pump_result(s, g, gp, pa.pp, pa.alpha, pa.psi, out, 0.0, 0.0, False, low, high, tk, res)
-    n_rows = int(pa.pp.n_max // pa.pp.n_sub) + 2
-    rec = np.zeros((n_rows, N_REC))
-    status = RUNNING
-    n = 0
-    while n < n_rows:
-        a = int(act(res[:N_PUMP_OBS].astype(np.float32)))
-        if not 0 <= a < 27:
-            raise ValueError(f"policy action = {a}: expected an integer in 0..26")
-        status = pump_env_step(
-            s, g, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, trainer.step, trainer.wind.kernel,
-            tuple(trainer.wind.data), rng, out, gp, low, high, tk, res,
+    data = tuple(trainer.wind.data)
+    n_ep = len(seeds)
+    if n_ep < 1:
+        raise ValueError("seeds: need at least one episode")
+    s, g = np.zeros((n_ep, N_PUMP_STATE)), np.zeros((n_ep, N_G))
+    out, res = np.zeros((n_ep, N_PUMP_OUT)), np.zeros((n_ep, N_PV))
+    rngs = [seed_states(np.random.SeedSequence(int(sd)), 1)[0].copy() for sd in seeds]
+    for i in range(n_ep):
+        start_rollout(s[i], g[i], trainer.ic, rngs[i], pa.cl.shape[0], pa.psi.shape[0])
+        pump_result(
+            s[i], g[i], gp, pa.pp, pa.alpha, pa.psi, out[i], 0.0, 0.0, False, low, high, tk,
+            res[i],
         )  # fmt: skip
-        row = rec[n]
-        row[REC_T], row[REC_X], row[REC_Y], row[REC_Z] = s[Q_T], s[Q_KX], s[Q_KY], s[Q_KZ]
-        row[REC_L], row[REC_VR], row[REC_TENSION] = s[Q_L], s[Q_VR], s[Q_TENSION]
-        row[REC_T_MAX], row[REC_ENERGY] = out[PO_T_MAX], out[PO_ENERGY]
-        row[REC_REEL], row[REC_ACTION] = float(a // 9), float(a)
-        row[REC_SPEED] = math.sqrt(s[Q_KVX] ** 2 + s[Q_KVY] ** 2 + s[Q_KVZ] ** 2)
-        n += 1
-        if status != RUNNING:
-            break
-    rec = rec[:n]
-    return record_cycles(rec, config.control.decision_interval, STATUS_NAMES[status]), rec
+    n_rows = int(pa.pp.n_max // pa.pp.n_sub) + 2
+    rec = np.zeros((n_ep, n_rows, N_REC))
+    status = np.full(n_ep, RUNNING, dtype=np.int64)
+    n = np.zeros(n_ep, dtype=np.int64)
+    running = np.ones(n_ep, dtype=np.bool_)
+    obs = res[:, :N_PUMP_OBS].astype(np.float32)
+    while running.any():
+        actions = np.asarray(act(obs, running.copy())).reshape(-1)
+        if actions.shape != (n_ep,):
+            raise ValueError(f"policy actions of shape {actions.shape}: expected ({n_ep},)")
+        for i in np.flatnonzero(running).tolist():
+            a = int(actions[i])
+            if not 0 <= a < 27:
+                raise ValueError(f"policy action = {actions[i]!r}: expected an integer in 0..26")
+            si, oi = s[i], out[i]
+            status[i] = pump_env_step(
+                si, g[i], pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, trainer.step,
+                trainer.wind.kernel, data, rngs[i], oi, gp, low, high, tk, res[i],
+            )  # fmt: skip
+            row = rec[i, n[i]]
+            row[REC_T], row[REC_X], row[REC_Y], row[REC_Z] = si[Q_T], si[Q_KX], si[Q_KY], si[Q_KZ]
+            row[REC_L], row[REC_VR], row[REC_TENSION] = si[Q_L], si[Q_VR], si[Q_TENSION]
+            row[REC_T_MAX], row[REC_ENERGY] = oi[PO_T_MAX], oi[PO_ENERGY]
+            row[REC_REEL], row[REC_ACTION] = float(a // 9), float(a)
+            row[REC_SPEED] = math.sqrt(si[Q_KVX] ** 2 + si[Q_KVY] ** 2 + si[Q_KVZ] ** 2)
+            n[i] += 1
+            obs[i] = res[i, :N_PUMP_OBS]
+            if status[i] != RUNNING or n[i] >= n_rows:
+                running[i] = False
+    dt = config.control.decision_interval
+    return [
+        (record_cycles(rec[i, : n[i]], dt, STATUS_NAMES[status[i]]), rec[i, : n[i]].copy())
+        for i in range(n_ep)
+    ]

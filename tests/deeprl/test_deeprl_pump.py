@@ -18,7 +18,7 @@ from kitetow.cli import app
 from kitetow.config import Config, ConfigError, dump_config, parse_config
 from kitetow.deeprl.envs import make_sb3_vec_env
 from kitetow.physics.pump import N_PUMP_ACTIONS
-from kitetow.pump_baseline import fly_policy, pump_preset
+from kitetow.pump_baseline import fly_policies, fly_policy, pump_preset
 from kitetow.rl.pump_trainer import PumpTrainer
 from kitetow.runs import load_metrics
 
@@ -126,6 +126,7 @@ def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> 
     (select = "best"), and the score is the reel energy of the validation episodes over their
     full length (a crash ends the energy, not the time)."""
     from kitetow.deeprl.algos import load_model
+    from kitetow.deeprl.evaluate import block_actor
     from kitetow.deeprl.runs import BEST_MODEL_FILE, Checkpoint, validation_seed
     from kitetow.rl.pump_trainer import REC_ENERGY
 
@@ -139,15 +140,9 @@ def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> 
     assert best is not None
     assert [v["decisions"] for v in ck.validation] == [64, 128]
     model = load_model(cfg, run / BEST_MODEL_FILE)
-
-    def act(obs: Any) -> int:
-        return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
-
-    seed = validation_seed(cfg.seed)
-    energy = sum(
-        float(np.sum(fly_policy(cfg, act, seed=seed + i, duration=2.0)[1][:, REC_ENERGY]))
-        for i in range(2)
-    )
+    seeds = [validation_seed(cfg.seed) + i for i in range(2)]
+    flights = fly_policies(cfg, block_actor(model, False, seeds), seeds, duration=2.0)
+    energy = sum(float(np.sum(rec[:, REC_ENERGY])) for _, rec in flights)
     assert energy / 4.0 == best["score"]
     r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--length", "2"])
     assert r.exit_code == 0, r.output

@@ -27,6 +27,7 @@ from kitetow.config import ConfigError, parse_config
 from kitetow.deeprl.evaluate import (
     ActionSampler,
     action_stream,
+    block_actor,
     discrete_actor,
     evaluate_deep,
     load_deep_policy,
@@ -147,7 +148,7 @@ def test_stochastic_pump_validation_and_evaluation(tmp_path: Path) -> None:
     recomputed from the saved model) and is the default of ``kitetow deeprl evaluate``;
     ``--deterministic`` flies the most likely actions. A DQN run refuses ``--stochastic``."""
     from kitetow.deeprl.algos import load_model
-    from kitetow.pump_baseline import fly_policy
+    from kitetow.pump_baseline import fly_policies, fly_policy
     from kitetow.rl.pump_trainer import REC_ENERGY
 
     from .test_deeprl_pump import _pump_config, _train_cli
@@ -156,13 +157,13 @@ def test_stochastic_pump_validation_and_evaluation(tmp_path: Path) -> None:
     run, _ = _train_cli(cfg, tmp_path)
     ck = Checkpoint.load(run)
     model = load_model(cfg, run / ck.model)
-    seed = validation_seed(cfg.seed)
-    energy = [
-        float(np.sum(fly_policy(cfg, discrete_actor(model, True, s), seed=s, duration=2.0)[1]
-                     [:, REC_ENERGY]))
-        for s in (seed, seed + 1)
-    ]  # fmt: skip
-    assert sum(energy) / 4.0 == ck.validation[-1]["score"]
+    seeds = [validation_seed(cfg.seed) + i for i in range(2)]
+    flights = fly_policies(cfg, block_actor(model, True, seeds), seeds, duration=2.0)
+    energy = sum(float(np.sum(rec[:, REC_ENERGY])) for _, rec in flights)
+    assert energy / 4.0 == ck.validation[-1]["score"]
+    # the first episode alone, through the one-episode actor: the same draws, the same flight
+    alone = fly_policy(cfg, discrete_actor(model, True, seeds[0]), seed=seeds[0], duration=2.0)
+    np.testing.assert_array_equal(alone[1], flights[0][1])
     actions = {}
     runner = CliRunner()
     for flag in ([], ["--deterministic"], ["--stochastic"]):

@@ -31,7 +31,7 @@ continuous angles.
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -264,6 +264,29 @@ def discrete_actor(
 
     def act(obs: NDArray[np.float32]) -> int:
         return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
+
+    return act
+
+
+def block_actor(
+    model: Any, stochastic: bool, seeds: Sequence[int]
+) -> Callable[[NDArray[np.float32], NDArray[np.bool_]], NDArray[np.int64]]:
+    """``model``'s choices for a block of observations, one row per episode of ``seeds`` (the
+    ``act`` of :func:`kitetow.pump_baseline.fly_policies`): one forward pass for all rows,
+    the most likely actions, or with ``stochastic`` a draw per running episode from its stream
+    (:func:`action_stream` of its seed; finished episodes draw nothing)."""
+    if stochastic:
+        sampler = ActionSampler(model)
+        streams = [action_stream(sd) for sd in seeds]
+
+        def draw(obs: NDArray[np.float32], running: NDArray[np.bool_]) -> NDArray[np.int64]:
+            live = [gen if run else None for gen, run in zip(streams, running, strict=True)]
+            return np.asarray(sampler.sample(obs, live), dtype=np.int64)
+
+        return draw
+
+    def act(obs: NDArray[np.float32], running: NDArray[np.bool_]) -> NDArray[np.int64]:
+        return np.asarray(model.predict(obs, deterministic=True)[0]).reshape(-1).astype(np.int64)
 
     return act
 

@@ -455,9 +455,9 @@ class Validator:
     Towing: ``deeprl.validation_episodes`` episodes of the tabular evaluation
     (:func:`kitetow.deeprl.evaluate.evaluate_deep`, random protocol, seed
     :func:`validation_seed`), scored by their mean distance [m]. Pumping: as many episodes of
-    ``kitetow pump evaluate`` (:func:`kitetow.pump_baseline.fly_policy`, seeds
-    ``validation_seed + i``), scored by the reel energy over their full length, crashes
-    included, as a mean power [W]. ``wind`` is the training environments' source (not built
+    ``kitetow pump evaluate`` (seeds ``validation_seed + i``, flown side by side with one
+    forward pass per decision for all: :func:`kitetow.pump_baseline.fly_policies`), scored by
+    the reel energy over their full length, crashes included, as a mean power [W]. ``wind`` is the training environments' source (not built
     twice); the episodes last ``deeprl.validation_duration`` [s] or the evaluation's length.
     """
 
@@ -482,18 +482,16 @@ class Validator:
         episode's own stream, :func:`kitetow.deeprl.evaluate.action_stream`)."""
         dc = deeprl_section(self.config)
         if self.pump:
-            from kitetow.deeprl.evaluate import discrete_actor
-            from kitetow.pump_baseline import fly_policy
+            from kitetow.deeprl.evaluate import block_actor
+            from kitetow.pump_baseline import fly_policies
             from kitetow.rl.pump_trainer import REC_ENERGY
 
-            energy = 0.0
-            for i in range(self.n_episodes):
-                seed = self.seed + i
-                act = discrete_actor(model, dc.stochastic, seed)
-                _, rec = fly_policy(
-                    self.config, act, wind=self.wind, duration=self.duration, seed=seed
-                )
-                energy += float(np.sum(rec[:, REC_ENERGY]))
+            seeds = [self.seed + i for i in range(self.n_episodes)]
+            flights = fly_policies(
+                self.config, block_actor(model, dc.stochastic, seeds), seeds, wind=self.wind,
+                duration=self.duration,
+            )  # fmt: skip
+            energy = sum(float(np.sum(rec[:, REC_ENERGY])) for _, rec in flights)
             return energy / (self.n_episodes * self.duration)
         from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep
 
