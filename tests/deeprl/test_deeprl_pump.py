@@ -92,9 +92,21 @@ def test_cli_trains_and_evaluates_ppo_on_the_pump_task(tmp_path: Path) -> None:
     for name in ("learned", "feedback", "static"):
         assert "mean_power" in res[name]
     assert res["evaluation_duration_s"] == 2.0
-    r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--episodes", "3"])
+    assert "over_episodes" not in res
+    r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--episodes", "3", "--length", "2"])
+    assert r.exit_code == 0, r.output
+    three = json.loads((run / "pump_results.json").read_text())
+    assert three["learned"] == res["learned"]  # the first episode is the one above
+    over = three["over_episodes"]
+    assert over["seeds"] == [0, 1, 2]
+    for name in ("learned", "feedback"):
+        o = over[name]
+        assert o["episodes"] == 3
+        assert o["to_the_end"] + len(o["crash_times_s"]) == 3
+        assert f"{name}: {o['to_the_end']}/3 episodes to the end" in r.output
+    r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--episodes", "0"])
     assert r.exit_code == 2
-    assert "one episode" in r.output
+    assert "--episodes 0" in r.output
 
 
 def test_cli_bad_task_and_algo(tmp_path: Path) -> None:
@@ -181,3 +193,25 @@ def test_cli_evaluates_a_pump_run_in_another_wind(tmp_path: Path) -> None:
         r = runner.invoke(app, ["deeprl", "evaluate", str(run), *bad])
         assert r.exit_code == 2, r.output
         assert msg in r.output
+
+
+def test_episodes_summary_counts_energy_over_the_full_length() -> None:
+    """A crashed episode's energy counts over the full length; cycle powers and peak tensions
+    only of the episodes that flew to the end."""
+    from kitetow.analysis.pump import episodes_summary
+    from kitetow.pump_baseline import CycleStats
+    from kitetow.rl.pump_trainer import N_REC, REC_ENERGY
+
+    nan = float("nan")
+    rec_a, rec_b = np.zeros((4, N_REC)), np.zeros((2, N_REC))
+    rec_a[:, REC_ENERGY] = [100.0, 200.0, 300.0, 400.0]
+    rec_b[:, REC_ENERGY] = [50.0, 50.0]
+    flights = [
+        (CycleStats(3, 950.0, 300.0, 4e4, 2.0, 1.0, 10.0, "time_limit"), rec_a),
+        (CycleStats(0, nan, nan, 3e4, nan, nan, 0.1, "crashed"), rec_b),
+    ]
+    got = episodes_summary(flights, 10.0)
+    assert got == {
+        "episodes": 2, "to_the_end": 1, "mean_power_w": (100.0 + 10.0) / 2,
+        "cycle_power_w": [950.0, 950.0], "peak_tension_n": [4e4, 4e4], "crash_times_s": [0.1],
+    }  # fmt: skip

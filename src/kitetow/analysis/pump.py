@@ -35,6 +35,7 @@ from kitetow.pump_baseline import (
     PumpController,
     baseline_cycles,
     feedback_cycles,
+    fly_policies,
     fly_policy,
     record_cycles,
 )
@@ -259,6 +260,7 @@ def evaluate_pump_deep(
     test_wind: WindSpec | None = None,
     out_dir: str | Path | None = None,
     stochastic: bool | None = None,
+    episodes: int = 1,
 ) -> dict[str, Any]:
     """Evaluate a deep-RL run of the pumping task (``deeprl.task = "pump"``) as
     :func:`evaluate_pump` evaluates a SARSA run: its model (``predict``, deterministic) flies
@@ -268,12 +270,16 @@ def evaluate_pump_deep(
     and ``cycle.png`` into ``run_dir``. ``model``: ``"final"`` or ``"best"``, by default the
     run's ``deeprl.select``; ``stochastic``: draw the model's actions from its distribution
     (:func:`kitetow.deeprl.evaluate.discrete_actor`), default the run's ``deeprl.stochastic``.
-    With ``test_wind`` every controller flies that wind instead of
+    With ``episodes`` N > 1 the model and the feedback controller also fly the episodes of
+    seeds ``seed .. seed + N - 1`` (the model's side by side,
+    :func:`kitetow.pump_baseline.fly_policies`) and ``over_episodes`` summarises them
+    (:func:`episodes_summary`); the rest describes the first. With ``test_wind`` every
+    controller flies that wind instead of
     the run's (the same start and seed) and the files go to ``out_dir`` (required; checked
     with :func:`kitetow.analysis.evaluation.check_eval_dir` by the caller), with
     ``wind.json`` naming the run and the wind. Returns the results (mean cycle power [W],
     ..., ``wind``: the wind flown)."""
-    from kitetow.deeprl.evaluate import discrete_actor, load_deep_policy
+    from kitetow.deeprl.evaluate import block_actor, discrete_actor, load_deep_policy
     from kitetow.runs import load_run_config
 
     run_dir = Path(run_dir)
@@ -291,10 +297,19 @@ def evaluate_pump_deep(
         dest = Path(out_dir)
     elif out_dir is not None:
         raise ValueError("out_dir: only with test_wind (the run's own results are in the run)")
+    if episodes < 1:
+        raise PumpRunError(f"episodes = {episodes!r}: expected an integer >= 1")
     policy = load_deep_policy(run_dir, model=model, stochastic=stochastic)
-    act = discrete_actor(policy.model, policy.stochastic, seed)
-    learned, rec = fly_policy(config, act, seed=seed, duration=duration)
-    feedback, fb_rec = feedback_cycles(config, seed=seed, duration=duration)
+    seeds = [seed + i for i in range(episodes)]
+    if episodes == 1:
+        act = discrete_actor(policy.model, policy.stochastic, seed)
+        flights = [fly_policy(config, act, seed=seed, duration=duration)]
+    else:
+        act_all = block_actor(policy.model, policy.stochastic, seeds)
+        flights = fly_policies(config, act_all, seeds, duration=duration)
+    fb_flights = [feedback_cycles(config, seed=s, duration=duration) for s in seeds]
+    learned, rec = flights[0]
+    feedback, fb_rec = fb_flights[0]
     static = baseline_cycles(config, PumpController(), seed=seed, duration=duration)
     pc = config.pump or PumpConfig()
     results: dict[str, Any] = {
@@ -312,6 +327,13 @@ def evaluate_pump_deep(
         "loyd": loyd_limit(config),
         "wind": json.loads(wind_json(config)),
     }
+    t_ep = results["evaluation_duration_s"]
+    if episodes > 1:
+        results["over_episodes"] = {
+            "seeds": seeds,
+            "learned": episodes_summary(flights, t_ep),
+            "feedback": episodes_summary(fb_flights, t_ep),
+        }
     if test_wind is not None:
         from kitetow.analysis.evaluation import EVAL_WIND_FILE, wind_record
 
@@ -321,7 +343,48 @@ def evaluate_pump_deep(
     _save(cycle_figure(rec, f"learned ({algo.upper()})"), dest / CYCLE_PNG)
     for name, st in (("learned", learned), ("feedback", feedback), ("static", static)):
         log(summary_line(name, st))
+    for name, over in results.get("over_episodes", {}).items():
+        if name != "seeds":
+            log(episodes_line(name, over))
     return results
+
+
+def episodes_summary(
+    flights: list[tuple[CycleStats, NDArray[np.float64]]], duration: float
+) -> dict[str, Any]:
+    """What several episodes of one controller show (the columns of docs/pump.md's tables):
+    how many flew to the end, the mean reel power over the full ``duration`` [s] (the reel
+    energy of the episode divided by ``duration``, so a crash ends the energy, not the time;
+    averaged over the episodes) [W], the range of the mean cycle power of the episodes that
+    flew to the end [W] and their peak tensions [N], and the crash times [s]."""
+    done = [st for st, _ in flights if st.status == "time_limit" and st.n_cycles > 0]
+    crashed = [st.flight_time for st, _ in flights if st.status != "time_limit"]
+
+    def span(values: list[float]) -> list[float] | None:
+        return [float(min(values)), float(max(values))] if values else None
+
+    return {
+        "episodes": len(flights),
+        "to_the_end": sum(st.status == "time_limit" for st, _ in flights),
+        "mean_power_w": float(
+            np.mean([np.sum(rec[:, REC_ENERGY]) / duration for _, rec in flights])
+        ),
+        "cycle_power_w": span([st.mean_power for st in done]),
+        "peak_tension_n": span([st.peak_tension for st in done]),
+        "crash_times_s": [float(t) for t in crashed],
+    }
+
+
+def episodes_line(name: str, over: dict[str, Any]) -> str:
+    """One line of :func:`episodes_summary`."""
+    cyc = over["cycle_power_w"]
+    crashes = over["crash_times_s"]
+    return (
+        f"{name:>9}: {over['to_the_end']}/{over['episodes']} episodes to the end, mean power "
+        f"{over['mean_power_w']:9.1f} W over the episode"
+        + (f", cycle power {cyc[0]:.0f}-{cyc[1]:.0f} W" if cyc else "")
+        + (f", crashes at {min(crashes):.0f}-{max(crashes):.0f} s" if crashes else "")
+    )
 
 
 def summary_line(name: str, st: CycleStats) -> str:

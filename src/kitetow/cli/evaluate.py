@@ -39,7 +39,11 @@ def evaluate_cmd(
         ),
     ] = None,
     episodes: Annotated[
-        int | None, typer.Option(help="test episodes (default evaluate.episodes, 166) [-]")
+        int | None,
+        typer.Option(
+            help="test episodes (default evaluate.episodes, 166; a pumping run: 1, more are "
+            "seeds --seed, --seed + 1, ...) [-]"
+        ),
     ] = None,
     length: Annotated[
         float | None, typer.Option(help="test episode length (default evaluate.duration) [s]")
@@ -195,20 +199,22 @@ def _evaluate_pump_deep(
     seed: int | None, model: str | None, test_wind: Any, out: Path | None,
     stochastic: bool | None = None,
 ) -> None:  # fmt: skip
-    """A deep-RL run of the pumping task: the evaluation episode of ``kitetow pump evaluate``."""
+    """A deep-RL run of the pumping task: the evaluation episode of ``kitetow pump evaluate``
+    (with --episodes N, the N episodes of seeds --seed .. --seed + N - 1)."""
     from kitetow.analysis.pump import DEEP_RESULTS_FILE, evaluate_pump_deep
 
     if policy not in (None, ["learned"]):
         fail(f"--policy {' '.join(policy or [])}: a pumping deep-RL run evaluates 'learned' only")
     if episodes is not None:
-        fail("--episodes: a pumping run is evaluated on one episode (--seed, --length)")
+        check_number("--episodes", episodes, ge=1)
     if length is not None:
         check_number("--length", length, gt=0)
     console.print("flying the evaluation episode (kernels load, ~15 s) ...")
     dest = run if out is None else out
     evaluate_pump_deep(run, seed=0 if seed is None else seed, duration=length,
                        log=printer(console), model=model, test_wind=test_wind,
-                       out_dir=out, stochastic=stochastic)  # fmt: skip
+                       out_dir=out, stochastic=stochastic,
+                       episodes=1 if episodes is None else episodes)  # fmt: skip
     console.print(f"results: {dest / DEEP_RESULTS_FILE}", markup=False, highlight=False)
 
 
