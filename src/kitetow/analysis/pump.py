@@ -378,12 +378,15 @@ def episodes_summary(
 def episodes_line(name: str, over: dict[str, Any]) -> str:
     """One line of :func:`episodes_summary`."""
     cyc = over["cycle_power_w"]
-    crashes = over["crash_times_s"]
+    crashes = sorted(over["crash_times_s"])
+    at = f"{crashes[0]:.0f}" if crashes and crashes[0] == crashes[-1] else ""
+    if crashes and not at:
+        at = f"{crashes[0]:.0f}-{crashes[-1]:.0f}"
     return (
         f"{name:>9}: {over['to_the_end']}/{over['episodes']} episodes to the end, mean power "
         f"{over['mean_power_w']:9.1f} W over the episode"
         + (f", cycle power {cyc[0]:.0f}-{cyc[1]:.0f} W" if cyc else "")
-        + (f", crashes at {min(crashes):.0f}-{max(crashes):.0f} s" if crashes else "")
+        + (f", {len(crashes)} crashed at {at} s" if crashes else "")
     )
 
 

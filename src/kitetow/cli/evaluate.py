@@ -209,7 +209,8 @@ def _evaluate_pump_deep(
         check_number("--episodes", episodes, ge=1)
     if length is not None:
         check_number("--length", length, gt=0)
-    console.print("flying the evaluation episode (kernels load, ~15 s) ...")
+    what = "the evaluation episode" if episodes in (None, 1) else f"{episodes} evaluation episodes"
+    console.print(f"flying {what} (kernels load, ~15 s) ...")
     dest = run if out is None else out
     evaluate_pump_deep(run, seed=0 if seed is None else seed, duration=length,
                        log=printer(console), model=model, test_wind=test_wind,
