@@ -378,10 +378,12 @@ def episodes_summary(
 def episodes_line(name: str, over: dict[str, Any]) -> str:
     """One line of :func:`episodes_summary`."""
     cyc = over["cycle_power_w"]
-    crashes = sorted(over["crash_times_s"])
-    at = f"{crashes[0]:.0f}" if crashes and crashes[0] == crashes[-1] else ""
-    if crashes and not at:
-        at = f"{crashes[0]:.0f}-{crashes[-1]:.0f}"
+    crashes = [f"{t:.3g}" for t in sorted(over["crash_times_s"])]
+    at = (
+        crashes[0]
+        if crashes and crashes[0] == crashes[-1]
+        else "-".join(crashes[:1] + crashes[-1:])
+    )
     return (
         f"{name:>9}: {over['to_the_end']}/{over['episodes']} episodes to the end, mean power "
         f"{over['mean_power_w']:9.1f} W over the episode"
