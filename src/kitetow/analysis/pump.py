@@ -36,7 +36,6 @@ from kitetow.pump_baseline import (
     baseline_cycles,
     feedback_cycles,
     fly_policies,
-    fly_policy,
     record_cycles,
 )
 from kitetow.rl.pump_trainer import (
@@ -279,7 +278,7 @@ def evaluate_pump_deep(
     with :func:`kitetow.analysis.evaluation.check_eval_dir` by the caller), with
     ``wind.json`` naming the run and the wind. Returns the results (mean cycle power [W],
     ..., ``wind``: the wind flown)."""
-    from kitetow.deeprl.evaluate import block_actor, discrete_actor, load_deep_policy
+    from kitetow.deeprl.evaluate import block_actor, load_deep_policy
     from kitetow.runs import load_run_config
 
     run_dir = Path(run_dir)
@@ -301,12 +300,8 @@ def evaluate_pump_deep(
         raise PumpRunError(f"episodes = {episodes!r}: expected an integer >= 1")
     policy = load_deep_policy(run_dir, model=model, stochastic=stochastic)
     seeds = [seed + i for i in range(episodes)]
-    if episodes == 1:
-        act = discrete_actor(policy.model, policy.stochastic, seed)
-        flights = [fly_policy(config, act, seed=seed, duration=duration)]
-    else:
-        act_all = block_actor(policy.model, policy.stochastic, seeds)
-        flights = fly_policies(config, act_all, seeds, duration=duration)
+    act = block_actor(policy.model, policy.stochastic, seeds)
+    flights = fly_policies(config, act, seeds, duration=duration)
     fb_flights = [feedback_cycles(config, seed=s, duration=duration) for s in seeds]
     learned, rec = flights[0]
     feedback, fb_rec = fb_flights[0]

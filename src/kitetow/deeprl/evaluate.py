@@ -20,10 +20,10 @@ a placeholder row), so an episode's actions do not depend on the other episodes 
 number. A *stochastic* policy (``DeepPolicy.stochastic``, ``deeprl.stochastic``) draws each
 action from the model's action distribution instead (:class:`ActionSampler`), with a numpy
 stream of its own per episode (:func:`action_stream`), so the draws do not depend on the
-other episodes either and the evaluation is reproducible. The records (per episode, per decision and the trajectory) and the dataset are those
-of the tabular evaluation (:func:`kitetow.rl.evaluate.records_dataset`), so
-:func:`kitetow.rl.evaluate.summary`, the figures and ``kitetow evaluate`` read them alike. For
-a Box policy ``dec_action`` is the grid move its command made (the change of the nearest grid
+other episodes either and the evaluation is reproducible. The records (per episode, per
+decision and the trajectory) and the dataset are those of the tabular evaluation
+(:func:`kitetow.rl.evaluate.records_dataset`), so :func:`kitetow.rl.evaluate.summary`, the
+figures and ``kitetow evaluate`` read them alike. For a Box policy ``dec_action`` is the grid move its command made (the change of the nearest grid
 indices, as a Discrete(9) index) and the trajectory's ``alpha``, ``psi`` are the applied
 continuous angles.
 """
@@ -250,20 +250,14 @@ def discrete_actor(
     model: Any, stochastic: bool = False, seed: int = 0
 ) -> Callable[[NDArray[np.float32]], int]:
     """``model``'s choice for one observation, as an action index (the ``act`` of
-    :func:`kitetow.pump_baseline.fly_policy`): its most likely action, or with ``stochastic``
-    a draw from its distribution (:class:`ActionSampler`) with the stream
-    :func:`action_stream` of the episode's ``seed``. Build one actor per episode."""
-    if stochastic:
-        sampler = ActionSampler(model)
-        streams: list[np.random.Generator | None] = [action_stream(seed)]
-
-        def draw(obs: NDArray[np.float32]) -> int:
-            return int(sampler.sample(obs.reshape(1, -1), streams)[0])
-
-        return draw
+    :func:`kitetow.pump_baseline.fly_policy`): :func:`block_actor` for the one episode of
+    ``seed``, so its most likely action, or with ``stochastic`` a draw from the stream
+    :func:`action_stream` of ``seed``. Build one actor per episode."""
+    block = block_actor(model, stochastic, [seed])
+    running = np.ones(1, dtype=np.bool_)
 
     def act(obs: NDArray[np.float32]) -> int:
-        return int(np.asarray(model.predict(obs, deterministic=True)[0]).reshape(()))
+        return int(block(obs.reshape(1, -1), running)[0])
 
     return act
 
