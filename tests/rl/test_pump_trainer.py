@@ -180,6 +180,21 @@ def test_pump_train_and_evaluate_commands(tmp_path: Path) -> None:
     assert bad.returncode == 2
     assert "already holds a run" in bad.stderr
     assert _kitetow("pump", "evaluate", "nowhere", cwd=tmp_path).returncode == 2
+    # three episodes: the first is the one above, the summary counts every episode's energy
+    from kitetow.analysis.pump import evaluate_pump
+
+    three = evaluate_pump(run, episodes=3, log=lambda _m: None)
+    assert three["learned"] == res["learned"]
+    over = three["over_episodes"]
+    assert over["seeds"] == [0, 1, 2]
+    trainer = PumpTrainer(cfg)
+    q = np.load(run / "q_table.npz")["q"]
+    energy = [np.sum(trainer.rollout(q=q, seed=s)[:, REC_ENERGY]) / 4.0 for s in (0, 1, 2)]
+    assert over["learned"]["mean_power_w"] == float(np.mean(energy))
+    assert over["feedback"]["episodes"] == 3
+    bad = _kitetow("pump", "evaluate", "run", "--episodes", "0", cwd=tmp_path)
+    assert bad.returncode == 2
+    assert "--episodes 0" in bad.stderr
 
 
 def test_interrupted_run_resumes_to_the_uninterrupted_one(

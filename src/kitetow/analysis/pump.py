@@ -201,20 +201,34 @@ def evaluate_pump(
     seed: int = 0,
     duration: float | None = None,
     log: Callable[[str], None] = print,
+    episodes: int = 1,
 ) -> dict[str, Any]:
     """Fly the greedy policy, the feedback controller and the static pattern for one episode
     each (``pump.duration`` or ``duration`` [s] long); write ``results.json``, the learning
-    curve and the cycle figures into ``run_dir``. Returns the results."""
+    curve and the cycle figures into ``run_dir``. With ``episodes`` N > 1 the policy and the
+    feedback controller also fly the episodes of seeds ``seed .. seed + N - 1``, summarised
+    in ``over_episodes`` (:func:`episodes_summary`). Returns the results."""
     run_dir = Path(run_dir)
     config, state, metrics = load_pump_run(run_dir)
     trainer = PumpTrainer(config)
     dt = config.control.decision_interval
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise PumpRunError(f"duration = {duration!r}: expected a finite number of seconds > 0")
-    rec = trainer.rollout(q=state.q, seed=seed, duration=duration)
-    learned = record_cycles(rec, dt, STATUS_NAMES[trainer.last_status])
-    fb_rec = trainer.rollout(feedback=FeedbackController().as_array(), seed=seed, duration=duration)
-    feedback = record_cycles(fb_rec, dt, STATUS_NAMES[trainer.last_status])
+    if episodes < 1:
+        raise PumpRunError(f"episodes = {episodes!r}: expected an integer >= 1")
+    seeds = [seed + i for i in range(episodes)]
+
+    def fly(**controller: Any) -> list[tuple[CycleStats, NDArray[np.float64]]]:
+        flights = []
+        for s in seeds:
+            r = trainer.rollout(seed=s, duration=duration, **controller)
+            flights.append((record_cycles(r, dt, STATUS_NAMES[trainer.last_status]), r))
+        return flights
+
+    flights = fly(q=state.q)
+    fb_flights = fly(feedback=FeedbackController().as_array())
+    learned, rec = flights[0]
+    feedback, fb_rec = fb_flights[0]
     static = baseline_cycles(config, PumpController(), seed=seed, duration=duration)
     pc = config.pump or PumpConfig()
     results: dict[str, Any] = {
@@ -234,6 +248,7 @@ def evaluate_pump(
         if len(metrics)
         else None,
     }
+    _over_episodes(results, seeds, flights, fb_flights)
     write_json(run_dir / RESULTS_FILE, results)
     _save(learning_curve(metrics, window=max(1, min(200, len(metrics) // 10 or 1))),
           run_dir / LEARNING_CURVE_PNG)  # fmt: skip
@@ -241,6 +256,7 @@ def evaluate_pump(
     _save(cycle_figure(fb_rec, "feedback controller"), run_dir / CYCLE_FEEDBACK_PNG)
     for name, st in (("learned", learned), ("feedback", feedback), ("static", static)):
         log(summary_line(name, st))
+    _log_over_episodes(results, log)
     lo = results["loyd"]
     log(f"Loyd's limit: {lo['power_w'] / 1e3:.1f} kW (alpha {lo['alpha_deg']:g} deg, f = 1/3)")
     return results
@@ -322,13 +338,7 @@ def evaluate_pump_deep(
         "loyd": loyd_limit(config),
         "wind": json.loads(wind_json(config)),
     }
-    t_ep = results["evaluation_duration_s"]
-    if episodes > 1:
-        results["over_episodes"] = {
-            "seeds": seeds,
-            "learned": episodes_summary(flights, t_ep),
-            "feedback": episodes_summary(fb_flights, t_ep),
-        }
+    _over_episodes(results, seeds, flights, fb_flights)
     if test_wind is not None:
         from kitetow.analysis.evaluation import EVAL_WIND_FILE, wind_record
 
@@ -338,15 +348,34 @@ def evaluate_pump_deep(
     _save(cycle_figure(rec, f"learned ({algo.upper()})"), dest / CYCLE_PNG)
     for name, st in (("learned", learned), ("feedback", feedback), ("static", static)):
         log(summary_line(name, st))
-    for name, over in results.get("over_episodes", {}).items():
-        if name != "seeds":
-            log(episodes_line(name, over))
+    _log_over_episodes(results, log)
     return results
 
 
-def episodes_summary(
-    flights: list[tuple[CycleStats, NDArray[np.float64]]], duration: float
-) -> dict[str, Any]:
+Flights = list[tuple[CycleStats, NDArray[np.float64]]]
+
+
+def _over_episodes(
+    results: dict[str, Any], seeds: list[int], learned: Flights, feedback: Flights
+) -> None:
+    """Add ``over_episodes`` (the seeds, :func:`episodes_summary` of the learned policy's and
+    the feedback controller's flights) to ``results`` when there is more than one episode."""
+    if len(seeds) > 1:
+        t_ep = results["evaluation_duration_s"]
+        results["over_episodes"] = {
+            "seeds": seeds,
+            "learned": episodes_summary(learned, t_ep),
+            "feedback": episodes_summary(feedback, t_ep),
+        }
+
+
+def _log_over_episodes(results: dict[str, Any], log: Callable[[str], None]) -> None:
+    for name, over in results.get("over_episodes", {}).items():
+        if name != "seeds":
+            log(episodes_line(name, over))
+
+
+def episodes_summary(flights: Flights, duration: float) -> dict[str, Any]:
     """What several episodes of one controller show (the columns of docs/pump.md's tables):
     how many flew to the end, the mean reel power over the full ``duration`` [s] (the reel
     energy of the episode divided by ``duration``, so a crash ends the energy, not the time;

@@ -102,6 +102,13 @@ def evaluate_cmd(
         float | None,
         typer.Option(help="length of the evaluation episodes (default pump.duration) [s]"),
     ] = None,
+    episodes: Annotated[
+        int,
+        typer.Option(
+            help="also fly the policy and the feedback controller on the episodes of seeds "
+            "--seed .. --seed + N - 1 and summarise them (over_episodes) [-]"
+        ),
+    ] = 1,
 ) -> None:
     """Fly the learned greedy policy, the feedback controller and the static pattern for one
     episode each: mean cycle power [W], energy per cycle [J], peak tension [N], reel-out /
@@ -111,7 +118,8 @@ def evaluate_cmd(
 
     if duration is not None:
         check_number("--duration", duration, gt=0)
-    evaluate_pump(run_dir, seed=seed, duration=duration, log=printer(console))
+    check_number("--episodes", episodes, ge=1)
+    evaluate_pump(run_dir, seed=seed, duration=duration, log=printer(console), episodes=episodes)
 
 
 def register(app: typer.Typer, wind_app: typer.Typer) -> None:
