@@ -229,7 +229,9 @@ def evaluate_pump(
     fb_flights = fly(feedback=FeedbackController().as_array())
     learned, rec = flights[0]
     feedback, fb_rec = fb_flights[0]
-    static = baseline_cycles(config, PumpController(), seed=seed, duration=duration)
+    static = baseline_cycles(
+        config, PumpController(), wind=trainer.wind, seed=seed, duration=duration
+    )
     pc = config.pump or PumpConfig()
     results: dict[str, Any] = {
         "decisions": state.decisions,
@@ -278,13 +280,13 @@ def evaluate_pump_deep(
     episodes: int = 1,
 ) -> dict[str, Any]:
     """Evaluate a deep-RL run of the pumping task (``deeprl.task = "pump"``) as
-    :func:`evaluate_pump` evaluates a SARSA run: its model (``predict``, deterministic) flies
+    :func:`evaluate_pump` evaluates a SARSA run: its model flies
     the evaluation episode of ``kitetow pump evaluate`` (same ``seed`` and ``duration`` [s]:
     the same start and wind stream, :func:`kitetow.pump_baseline.fly_policy`), next to the
     feedback controller on that episode and the static pattern; writes ``pump_results.json``
     and ``cycle.png`` into ``run_dir``. ``model``: ``"final"`` or ``"best"``, by default the
     run's ``deeprl.select``; ``stochastic``: draw the model's actions from its distribution
-    (:func:`kitetow.deeprl.evaluate.discrete_actor`), default the run's ``deeprl.stochastic``.
+    (:func:`kitetow.deeprl.evaluate.block_actor`), default the run's ``deeprl.stochastic``.
     With ``episodes`` N > 1 the model and the feedback controller also fly the episodes of
     seeds ``seed .. seed + N - 1`` (the model's side by side,
     :func:`kitetow.pump_baseline.fly_policies`) and ``over_episodes`` summarises them
@@ -296,6 +298,7 @@ def evaluate_pump_deep(
     ..., ``wind``: the wind flown)."""
     from kitetow.deeprl.evaluate import block_actor, load_deep_policy
     from kitetow.runs import load_run_config
+    from kitetow.wind import make_wind
 
     run_dir = Path(run_dir)
     if duration is not None and not (math.isfinite(duration) and duration > 0):
@@ -316,12 +319,13 @@ def evaluate_pump_deep(
         raise PumpRunError(f"episodes = {episodes!r}: expected an integer >= 1")
     policy = load_deep_policy(run_dir, model=model, stochastic=stochastic)
     seeds = [seed + i for i in range(episodes)]
+    wind = make_wind(config.wind)  # built (a gridded flow read) once for every flight
     act = block_actor(policy.model, policy.stochastic, seeds)
-    flights = fly_policies(config, act, seeds, duration=duration)
-    fb_flights = [feedback_cycles(config, seed=s, duration=duration) for s in seeds]
+    flights = fly_policies(config, act, seeds, wind=wind, duration=duration)
+    fb_flights = [feedback_cycles(config, wind=wind, seed=s, duration=duration) for s in seeds]
     learned, rec = flights[0]
     feedback, fb_rec = fb_flights[0]
-    static = baseline_cycles(config, PumpController(), seed=seed, duration=duration)
+    static = baseline_cycles(config, PumpController(), wind=wind, seed=seed, duration=duration)
     pc = config.pump or PumpConfig()
     results: dict[str, Any] = {
         "algo": algo,
@@ -402,18 +406,17 @@ def episodes_summary(flights: Flights, duration: float) -> dict[str, Any]:
 def episodes_line(name: str, over: dict[str, Any]) -> str:
     """One line of :func:`episodes_summary`."""
     cyc = over["cycle_power_w"]
-    crashes = [f"{t:.3g}" for t in sorted(over["crash_times_s"])]
-    at = (
-        crashes[0]
-        if crashes and crashes[0] == crashes[-1]
-        else "-".join(crashes[:1] + crashes[-1:])
-    )
-    return (
+    line = (
         f"{name:>9}: {over['to_the_end']}/{over['episodes']} episodes to the end, mean power "
         f"{over['mean_power_w']:9.1f} W over the episode"
-        + (f", cycle power {cyc[0]:.0f}-{cyc[1]:.0f} W" if cyc else "")
-        + (f", {len(crashes)} crashed at {at} s" if crashes else "")
     )
+    if cyc:
+        line += f", cycle power {cyc[0]:.0f}-{cyc[1]:.0f} W"
+    crashes = [f"{t:.3g}" for t in sorted(over["crash_times_s"])]
+    if crashes:
+        at = crashes[0] if crashes[0] == crashes[-1] else f"{crashes[0]}-{crashes[-1]}"
+        line += f", {len(crashes)} crashed at {at} s"
+    return line
 
 
 def summary_line(name: str, st: CycleStats) -> str:

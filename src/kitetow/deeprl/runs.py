@@ -23,8 +23,8 @@ checkpoint; metrics parts written after it are deleted on resume and their decis
 
 With ``deeprl.validation_episodes`` > 0 every checkpoint (except one written by Ctrl-C or at
 the end of a slice) first flies the model's policy (its most likely actions, or draws with
-``deeprl.stochastic``) on validation episodes of its own seed (:func:`validation_seed`; not the test episodes) and scores it (:class:`Validator`);
-the history of the scores is in ``checkpoint.json`` (and ``summary.json``), and a model that
+``deeprl.stochastic``) on validation episodes of its own seed (:func:`validation_seed`; not
+the test episodes) and scores it (:class:`Validator`); the history of the scores is in ``checkpoint.json`` (and ``summary.json``), and a model that
 beats every earlier score is saved as the checkpoint's best model, under a new name, with the
 same atomic order. ``deeprl.select = "best"`` makes the evaluations fly it.
 
@@ -457,8 +457,8 @@ class Validator:
     :func:`validation_seed`), scored by their mean distance [m]. Pumping: as many episodes of
     ``kitetow pump evaluate`` (seeds ``validation_seed + i``, flown side by side with one
     forward pass per decision for all: :func:`kitetow.pump_baseline.fly_policies`), scored by
-    the reel energy over their full length, crashes included, as a mean power [W]. ``wind`` is the training environments' source (not built
-    twice); the episodes last ``deeprl.validation_duration`` [s] or the evaluation's length.
+    the reel energy over their full length, crashes included, as a mean power [W]. ``wind``
+    is the training environments' source (not built twice); the episodes last ``deeprl.validation_duration`` [s] or the evaluation's length.
     """
 
     def __init__(self, config: Config, wind: Any) -> None:
