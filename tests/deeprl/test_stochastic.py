@@ -28,7 +28,6 @@ from kitetow.deeprl.evaluate import (
     ActionSampler,
     action_stream,
     block_actor,
-    discrete_actor,
     evaluate_deep,
     load_deep_policy,
 )
@@ -148,7 +147,7 @@ def test_stochastic_pump_validation_and_evaluation(tmp_path: Path) -> None:
     recomputed from the saved model) and is the default of ``kitetow deeprl evaluate``;
     ``--deterministic`` flies the most likely actions. A DQN run refuses ``--stochastic``."""
     from kitetow.deeprl.algos import load_model
-    from kitetow.pump_baseline import fly_policies, fly_policy
+    from kitetow.pump_baseline import fly_policies
     from kitetow.rl.pump_trainer import REC_ENERGY
 
     from .test_deeprl_pump import _pump_config, _train_cli
@@ -161,8 +160,8 @@ def test_stochastic_pump_validation_and_evaluation(tmp_path: Path) -> None:
     flights = fly_policies(cfg, block_actor(model, True, seeds), seeds, duration=2.0)
     energy = sum(float(np.sum(rec[:, REC_ENERGY])) for _, rec in flights)
     assert energy / 4.0 == ck.validation[-1]["score"]
-    # the first episode alone, through the one-episode actor: the same draws, the same flight
-    alone = fly_policy(cfg, discrete_actor(model, True, seeds[0]), seed=seeds[0], duration=2.0)
+    # the first episode alone (a block of one row): the same draws, the same flight
+    alone = fly_policies(cfg, block_actor(model, True, seeds[:1]), seeds[:1], duration=2.0)[0]
     np.testing.assert_array_equal(alone[1], flights[0][1])
     actions = {}
     runner = CliRunner()

@@ -246,22 +246,6 @@ class ActionSampler:
         return np.clip(act, space.low, space.high)
 
 
-def discrete_actor(
-    model: Any, stochastic: bool = False, seed: int = 0
-) -> Callable[[NDArray[np.float32]], int]:
-    """``model``'s choice for one observation, as an action index (the ``act`` of
-    :func:`kitetow.pump_baseline.fly_policy`): :func:`block_actor` for the one episode of
-    ``seed``, so its most likely action, or with ``stochastic`` a draw from the stream
-    :func:`action_stream` of ``seed``. Build one actor per episode."""
-    block = block_actor(model, stochastic, [seed])
-    running = np.ones(1, dtype=np.bool_)
-
-    def act(obs: NDArray[np.float32]) -> int:
-        return int(block(obs.reshape(1, -1), running)[0])
-
-    return act
-
-
 def block_actor(
     model: Any, stochastic: bool, seeds: Sequence[int]
 ) -> Callable[[NDArray[np.float32], NDArray[np.bool_]], NDArray[np.int64]]:
