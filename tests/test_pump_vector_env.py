@@ -60,6 +60,18 @@ def test_vector_env_equals_single_envs_step_for_step(mode: AutoresetMode) -> Non
     assert limits > 0  # autoresets were exercised
 
 
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_box_vector_env_equals_single_envs_step_for_step(mode: AutoresetMode) -> None:
+    limits, crashes = _compare(3, 60, autoreset_mode=mode, action="box", **SHORT)
+    assert limits + crashes > 0  # autoresets were exercised
+    vec = KitePumpVectorEnv(2, action="box", **SHORT)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match=r"must be 2 rows of \(alpha \[rad\], psi"):
+        vec.step(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="must be finite"):
+        vec.step(np.full((2, 3), np.nan))
+
+
 def test_crashes_and_random_starts_match_single_envs() -> None:
     # the preset's fast decisions, random initial angles and a noisy wind (its own stream):
     # random actions crash the kite; every draw of an episode start must match

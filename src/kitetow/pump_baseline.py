@@ -50,7 +50,14 @@ from kitetow.physics.pump import (
     REEL_IN,
     REEL_OUT,
 )
-from kitetow.pump_env import N_PUMP_OBS, N_PV, KitePumpEnv, pump_env_step, pump_result
+from kitetow.pump_env import (
+    N_PUMP_OBS,
+    N_PV,
+    KitePumpEnv,
+    grid_angles,
+    pump_env_step,
+    pump_result,
+)
 from kitetow.rl.pump_trainer import (
     FB_AMP,
     FB_GAIN,
@@ -382,6 +389,7 @@ def fly_policies(
     rngs = [seed_states(np.random.SeedSequence(int(sd)), 1)[0].copy() for sd in seeds]
     for i in range(n_ep):
         start_rollout(s[i], g[i], trainer.ic, rngs[i], pa.cl.shape[0], pa.psi.shape[0])
+        grid_angles(s[i], pa.alpha, pa.psi)
         pump_result(
             s[i], g[i], gp, pa.pp, pa.alpha, pa.psi, out[i], 0.0, 0.0, False, low, high, tk,
             res[i],
@@ -392,6 +400,7 @@ def fly_policies(
     n = np.zeros(n_ep, dtype=np.int64)
     running = np.ones(n_ep, dtype=np.bool_)
     obs = res[:, :N_PUMP_OBS].astype(np.float32)
+    act_row, ap = np.zeros(3), env.action_params
     while running.any():
         actions = np.asarray(act(obs, running.copy())).reshape(-1)
         if actions.shape != (n_ep,):
@@ -401,8 +410,9 @@ def fly_policies(
             if not 0 <= a < 27:
                 raise ValueError(f"policy action = {actions[i]!r}: expected an integer in 0..26")
             si, oi = s[i], out[i]
+            act_row[0] = a
             status[i] = pump_env_step(
-                si, g[i], pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, trainer.step,
+                si, g[i], pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, act_row, ap, trainer.step,
                 trainer.wind.kernel, data, rngs[i], oi, gp, low, high, tk, res[i],
             )  # fmt: skip
             row = rec[i, n[i]]

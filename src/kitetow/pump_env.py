@@ -21,9 +21,10 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from kitetow._jit import fast_entry, njit
+from kitetow._jit import fast_entry, njit, njit_callee
 from kitetow._rng import kernel_stream, seed_states
 from kitetow.config import Config, PumpConfig
+from kitetow.physics.decision import max_spacing
 from kitetow.physics.layout import CRASHED, NONFINITE, RUNNING, STATUS_NAMES, TIME_LIMIT
 from kitetow.physics.pump import (
     N_PUMP_ACTIONS,
@@ -33,6 +34,7 @@ from kitetow.physics.pump import (
     PO_ENERGY,
     PO_N_STEPS,
     PO_T_MAX,
+    Q_ALPHA,
     Q_IALPHA,
     Q_IPSI,
     Q_KVX,
@@ -42,15 +44,19 @@ from kitetow.physics.pump import (
     Q_KY,
     Q_KZ,
     Q_L,
+    Q_PSI,
     Q_T,
     Q_TENSION,
+    Q_VC,
     Q_VR,
     Q_WORK,
     PumpArrays,
     get_pump_integrator,
     pack_pump,
     pump_decision,
+    pump_decision_box,
     pump_reset,
+    reel_class,
 )
 from kitetow.rl.pump_trainer import (
     G_PHASE,
@@ -79,6 +85,16 @@ TK_SCALE = 0  # reel energy per unit of reward, pump.reward_scale [J]
 TK_KAPPA = 1  # value of the tether paid out, pump.tether_value [J/m]
 TK_PENALTY = 2  # subtracted from the reward of a crashed step, pump.crash_penalty [reward units]
 N_TK = 3
+
+# ----------------------------------------------------------------------------- action parameters
+# How a step reads its action vector ``act`` (float64[3]; float64 entries).
+PA_BOX = 0  # 1: act = (alpha [rad], psi [rad], reel command [m/s]) targets; 0: act[0] = 0..26
+PA_MAX_DALPHA = 1  # largest change of alpha per decision of a Box command [rad]; inf: none
+PA_MAX_DPSI = 2  # largest change of psi per decision of a Box command [rad]; inf: none
+N_PA = 3
+
+#: The action modes of :class:`KitePumpEnv` (``action=``).
+PUMP_ACTIONS: tuple[str, ...] = ("discrete", "box")
 
 # ----------------------------------------------------------------------------- result vector
 # What a step or a reset reports (float64 entries): the observation (clipped, NaN -> 0), the
@@ -120,8 +136,9 @@ def pump_result(
     tk: np.ndarray,
     res: np.ndarray,
 ) -> None:
-    """Write the observation (:data:`PUMP_FEATURES`, NaN -> 0, clipped to [low, high]), the
-    reward and the info values of the state ``s``, the guidance ``g`` (``G_*`` of
+    """Write the observation (:data:`PUMP_FEATURES`, NaN -> 0, clipped to [low, high]; alpha
+    and psi are the applied angles ``s[Q_ALPHA]``, ``s[Q_PSI]``), the reward and the info
+    values of the state ``s``, the guidance ``g`` (``G_*`` of
     :mod:`kitetow.rl.pump_trainer`, parameters ``gp``) and the decision output ``out`` into
     ``res`` (``PV_*``); ``beta`` [rad], ``dl`` the tether paid out in the decision [m],
     ``failed`` whether it crashed. The reward is the SARSA trainer's:
@@ -131,7 +148,7 @@ def pump_result(
     res[0], res[1], res[2] = s[Q_KX], s[Q_KY], s[Q_KZ]
     res[3], res[4], res[5] = s[Q_KVX], s[Q_KVY], s[Q_KVZ]
     res[6], res[7], res[8] = s[Q_L], s[Q_VR], s[Q_TENSION]
-    res[9], res[10], res[11] = alpha[int(s[Q_IALPHA])], psi[int(s[Q_IPSI])], beta
+    res[9], res[10], res[11] = s[Q_ALPHA], s[Q_PSI], beta
     res[12], res[13] = aim_error(s, g, gp, recovering), g[G_PHASE]
     for j in range(N_PUMP_OBS):
         v = res[j]
@@ -152,6 +169,14 @@ def pump_result(
     res[PV_HEIGHT] = s[Q_KZ]
 
 
+@njit_callee
+def grid_angles(s: np.ndarray, alpha: np.ndarray, psi: np.ndarray) -> None:
+    """Set the applied angles ``s[Q_ALPHA]``, ``s[Q_PSI]`` [rad] to the grid values of the
+    state's indices (an episode's start)."""
+    s[Q_ALPHA] = alpha[int(s[Q_IALPHA])]
+    s[Q_PSI] = psi[int(s[Q_IPSI])]
+
+
 @njit
 def pump_env_step(
     s: np.ndarray,
@@ -161,7 +186,8 @@ def pump_env_step(
     cd: np.ndarray,
     alpha: np.ndarray,
     psi: np.ndarray,
-    action: int,
+    act: np.ndarray,
+    ap: np.ndarray,
     step: Any,
     wind: Any,
     wdata: Any,
@@ -173,13 +199,29 @@ def pump_env_step(
     tk: np.ndarray,
     res: np.ndarray,
 ) -> int:
-    """One step of the environment: :func:`~kitetow.physics.pump.pump_decision` with
-    ``action`` (0..26), the guidance update of its reel action
-    (:func:`~kitetow.rl.pump_trainer.update_guidance`, as in the SARSA trainer), then
-    :func:`pump_result`. Returns the status code."""
+    """One step of the environment, then :func:`pump_result`; returns the status code.
+
+    Discrete (``ap[PA_BOX] == 0``): :func:`~kitetow.physics.pump.pump_decision` with the action
+    ``act[0]`` (0..26), the applied angles set from the tables, and the guidance update of its
+    reel action (:func:`~kitetow.rl.pump_trainer.update_guidance`, as in the SARSA trainer).
+    Box: :func:`~kitetow.physics.pump.pump_decision_box` with the targets ``act`` = (alpha
+    [rad], psi [rad], reel command [m/s]) and the rate limits ``ap[PA_MAX_DALPHA]``,
+    ``ap[PA_MAX_DPSI]``; the guidance follows the sign of the (clipped) reel command
+    (:func:`~kitetow.physics.pump.reel_class`).
+    """
     l_before = s[Q_L]
-    status = pump_decision(s, pp, cl, cd, psi, action, step, wind, wdata, wrng, out)
-    update_guidance(s, g, gp, action // 9)
+    if ap[PA_BOX] != 0.0:
+        status = pump_decision_box(
+            s, pp, alpha, cl, cd, psi, act[0], act[1], act[2], ap[PA_MAX_DALPHA],
+            ap[PA_MAX_DPSI], step, wind, wdata, wrng, out,
+        )  # fmt: skip
+        reel = reel_class(s[Q_VC])
+    else:
+        action = int(act[0])
+        status = pump_decision(s, pp, cl, cd, psi, action, step, wind, wdata, wrng, out)
+        grid_angles(s, alpha, psi)
+        reel = action // 9
+    update_guidance(s, g, gp, reel)
     failed = status in (CRASHED, NONFINITE)
     pump_result(s, g, gp, pp, alpha, psi, out, out[PO_BETA], s[Q_L] - l_before, failed, low,
                 high, tk, res)  # fmt: skip
@@ -209,6 +251,7 @@ def pump_env_reset(
     guidance's start; zero the decision output and write the reset's results (beta 0) into
     ``res``."""
     pump_reset(s, start[0], start[1], start[2], i_alpha, i_psi, wind_t0)
+    grid_angles(s, alpha, psi)
     reset_guidance(g)
     out[:] = 0.0
     pump_result(s, g, gp, pp, alpha, psi, out, 0.0, 0.0, False, low, high, tk, res)
@@ -251,6 +294,45 @@ def pump_info(res: NDArray[np.float64], status: int) -> dict[str, Any]:
     return info
 
 
+def pump_action_params(pa: PumpArrays, action: str, rate_limit: bool) -> NDArray[np.float64]:
+    """The action parameters (``PA_*``) of an action mode: for ``"box"`` with ``rate_limit``
+    one grid step per decision at most (the largest spacing of each grid), else no limit."""
+    ap = np.zeros(N_PA)
+    if action == "box":
+        ap[PA_BOX] = 1.0
+        ap[PA_MAX_DALPHA] = max_spacing(pa.alpha) if rate_limit else math.inf
+        ap[PA_MAX_DPSI] = max_spacing(pa.psi) if rate_limit else math.inf
+    return ap
+
+
+def pump_action_space(pa: PumpArrays, pc: PumpConfig, action: str) -> spaces.Space[Any]:
+    """``Discrete(27)``, or the Box of (alpha [rad], psi [rad], reel command [m/s]) targets."""
+    if action == "discrete":
+        return spaces.Discrete(N_PUMP_ACTIONS)
+    lo = np.array([pa.alpha.min(), pa.psi.min(), -pc.reel_in_speed], dtype=np.float32)
+    hi = np.array([pa.alpha.max(), pa.psi.max(), pc.reel_out_speed], dtype=np.float32)
+    return spaces.Box(lo, hi, dtype=np.float32)
+
+
+def box_action(action: Any) -> NDArray[np.float64]:
+    """A Box action as float64[3], or a ``ValueError`` naming what is wrong with it."""
+    a = np.asarray(action, dtype=np.float64) if _numeric(action) else None
+    if a is None or a.shape != (3,):
+        raise ValueError(
+            f"action = {action!r}: expected (alpha [rad], psi [rad], reel command [m/s]), 3 numbers"
+        )
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action = {action!r}: every target must be finite")
+    return a
+
+
+def _numeric(x: Any) -> bool:
+    try:
+        return bool(np.issubdtype(np.asarray(x).dtype, np.number))
+    except (TypeError, ValueError):
+        return False
+
+
 class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
     r"""A kite on a winch at the origin generating power by pumping (reel out, reel in).
 
@@ -265,16 +347,29 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
 
     ## Action Space
 
-    ``Discrete(27)``: a = 9 reel + steer. ``steer`` in 0..8 is the towing action (alpha and
-    psi each moved by one grid step or kept, ``kitetow/KiteTow-v0``); ``reel`` is 0 reel in
-    (command -``pump.reel_in_speed``), 1 hold (0), 2 reel out (+``pump.reel_out_speed``).
+    ``action="discrete"`` (default): ``Discrete(27)``, a = 9 reel + steer. ``steer`` in 0..8
+    is the towing action (alpha and psi each moved by one grid step or kept,
+    ``kitetow/KiteTow-v0``); ``reel`` is 0 reel in (command -``pump.reel_in_speed``), 1 hold
+    (0), 2 reel out (+``pump.reel_out_speed``).
+
+    ``action="box"``: ``Box(low, high, (3,), float32)``, continuous targets (alpha [rad], psi
+    [rad], reel speed command [m/s]) in [alpha_min, alpha_max] x [psi_min, psi_max] x
+    [-``pump.reel_in_speed``, +``pump.reel_out_speed``]. Targets outside are clipped to these
+    ranges; with ``rate_limit`` (default) alpha and psi move at most one grid step (the
+    grid's largest spacing) per decision, as the discrete moves do; CL and CD are interpolated
+    linearly in alpha between the table's points
+    (:func:`~kitetow.physics.decision.continuous_controls`, the towing env's Box actions);
+    the reel command is not rate-limited (the winch's lag smooths it). The guidance's phase
+    follows the command's sign (positive: generating, negative: recovering, zero keeps it). A
+    command on the grid points and on the three reel speeds flies exactly the discrete
+    action's decision.
 
     ## Observation Space
 
     ``Box(low, high, (14,), float32)``: :data:`PUMP_FEATURES` = kite position [m] (the winch
     at the origin; bounds +-L_max), kite velocity [m/s] (clipped to +-``speed_bound``), tether
     length L [m], reel speed v_r [m/s], tension of the last physics step [N] (clipped to
-    +-``tension_bound``), alpha, psi [rad], beta of the last step [rad], and the SARSA
+    +-``tension_bound``), the applied alpha, psi [rad], beta of the last step [rad], and the SARSA
     trainer's fixed guidance (:mod:`kitetow.rl.pump_trainer`; it learns nothing): the heading
     error to its aim point [rad, -pi..pi] (one of the figure eight's two points while
     generating, the recovery point while recovering) and its phase (0 generating after a
@@ -312,7 +407,8 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
 
     ``config`` (Config, default ``Config()``, its ``[pump]`` section or the defaults),
     ``wind`` (WindSource, default ``make_wind(config.wind)``), ``duration`` [s] (default
-    ``pump.duration``), ``speed_bound`` [m/s] (300), ``tension_bound`` [N] (1e6).
+    ``pump.duration``), ``speed_bound`` [m/s] (300), ``tension_bound`` [N] (1e6),
+    ``action`` (``"discrete"`` or ``"box"``), ``rate_limit`` (bool, True; Box actions only).
     """
 
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
@@ -325,7 +421,13 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         duration: float | None = None,
         speed_bound: float = 300.0,
         tension_bound: float = 1e6,
+        action: str = "discrete",
+        rate_limit: bool = True,
     ) -> None:
+        if action not in PUMP_ACTIONS:
+            raise ValueError(f"action = {action!r}: expected one of {PUMP_ACTIONS}")
+        if not isinstance(rate_limit, bool):
+            raise ValueError(f"rate_limit = {rate_limit!r}: must be True or False")
         for name, value in (("speed_bound", speed_bound), ("tension_bound", tension_bound)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
@@ -338,9 +440,12 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         self.duration = self._pc.duration if duration is None else duration
         self.speed_bound = float(speed_bound)
         self.tension_bound = float(tension_bound)
-        self.action_space: spaces.Space[Any] = spaces.Discrete(N_PUMP_ACTIONS)
-        lmax, v, tb = self._pc.max_length, self.speed_bound, self.tension_bound
         pa = self._pa
+        self.action_mode = action
+        self._ap = pump_action_params(pa, action, rate_limit)
+        self.action_space: spaces.Space[Any] = pump_action_space(pa, self._pc, action)
+        self._act = np.zeros(3)
+        lmax, v, tb = self._pc.max_length, self.speed_bound, self.tension_bound
         low = [-lmax, -lmax, -lmax, -v, -v, -v, self._pc.min_length, -self._pc.max_reel_speed]
         high = [lmax, lmax, lmax, v, v, v, lmax, self._pc.max_reel_speed]
         low += [-tb, float(pa.alpha.min()), float(pa.psi.min()), -math.pi / 2, -math.pi, 0.0]
@@ -369,7 +474,7 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         s, out, res = np.zeros(N_PUMP_STATE), np.zeros(N_PUMP_OUT), np.zeros(N_PV)
         g = np.zeros(N_G)
         self._reset_into(s, g, out, res, 0, 0, 0.0)
-        args = self.kernel_args(s, g, out, seed_states(0, 1)[0].copy(), 4, res)
+        args = self.kernel_args(s, g, out, seed_states(0, 1)[0].copy(), self.probe_action(), res)
         pump_env_step(*args)
         self._call = fast_entry(pump_env_step, args)
 
@@ -379,16 +484,29 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         g: np.ndarray,
         out: np.ndarray,
         wrng: np.ndarray,
-        a: int,
+        act: np.ndarray,
         res: np.ndarray,
     ) -> tuple[Any, ...]:
         """The arguments of :func:`pump_env_step` for state ``s``, guidance ``g``, decision
-        output ``out``, kernel stream ``wrng``, action ``a`` and result vector ``res``."""
+        output ``out``, kernel stream ``wrng``, action vector ``act`` (float64[3]: the action
+        index first, or the Box targets) and result vector ``res``."""
         pa = self._pa
         return (
-            s, g, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, a, self._step, self._wind.kernel,
-            self._wdata, wrng, out, self._gp, self._low64, self._high64, self._tk, res,
+            s, g, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, act, self._ap, self._step,
+            self._wind.kernel, self._wdata, wrng, out, self._gp, self._low64, self._high64,
+            self._tk, res,
         )  # fmt: skip
+
+    def probe_action(self) -> NDArray[np.float64]:
+        """An action vector of this action mode (float64[3]) to compile the kernels with."""
+        if self.action_mode == "discrete":
+            return np.array([4.0, 0.0, 0.0])
+        return np.array([float(self._pa.alpha[0]), float(self._pa.psi[0]), 0.0])
+
+    @property
+    def action_params(self) -> NDArray[np.float64]:
+        """The action parameters ``PA_*`` every step reads (the environment's own array)."""
+        return self._ap
 
     def _reset_into(
         self,
@@ -462,14 +580,22 @@ class KitePumpEnv(gym.Env[NDArray[np.float32], Any]):
         return self._res[:N_PUMP_OBS].astype(np.float32), pump_info(self._res, RUNNING)
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        """Apply ``action`` (0..26) and integrate one decision interval."""
+        """Apply ``action`` (0..26, or Box targets (alpha [rad], psi [rad], reel command
+        [m/s])) and integrate one decision interval."""
         if self._needs_reset:
             raise gym.error.ResetNeeded("call reset() before step() (the episode has ended)")
-        if not self.action_space.contains(action):
-            raise ValueError(f"action = {action!r}: expected an integer in 0..{N_PUMP_ACTIONS - 1}")
+        act = self._act
+        if self.action_mode == "discrete":
+            if not self.action_space.contains(action):
+                raise ValueError(
+                    f"action = {action!r}: expected an integer in 0..{N_PUMP_ACTIONS - 1}"
+                )
+            act[0] = int(action)
+        else:
+            act[:] = box_action(action)
         pa, res = self._pa, self._res
         status = self._call(
-            self._s, self._g, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, int(action), self._step,
+            self._s, self._g, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, act, self._ap, self._step,
             self._wind.kernel, self._wdata, self._wrng, self._out, self._gp, self._low64,
             self._high64, self._tk, res,
         )  # fmt: skip

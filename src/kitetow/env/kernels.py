@@ -49,7 +49,7 @@ from kitetow.env.spaces import (
     V_X0,
     V_Y0,
 )
-from kitetow.physics.decision import apply_action, integrate_interval
+from kitetow.physics.decision import apply_action, continuous_controls, integrate_interval
 from kitetow.physics.layout import (
     CRASHED,
     NONFINITE,
@@ -144,35 +144,6 @@ def box_features(
 
 
 @njit_callee
-def _rate_limited(target: float, current: float, lo: float, hi: float, max_step: float) -> float:
-    """``target`` clipped to [lo, hi], then to within ``max_step`` of ``current`` (the target
-    itself, unchanged, whenever it is within reach)."""
-    v = min(max(target, lo), hi)
-    if v - current > max_step:
-        v = current + max_step
-    elif current - v > max_step:
-        v = current - max_step
-    return v
-
-
-@njit_callee
-def _grid_interval(grid: np.ndarray, v: float) -> int:
-    """The largest j <= n - 2 with grid[j] <= v (0 for a grid of one value)."""
-    j = 0
-    while j < grid.shape[0] - 2 and grid[j + 1] <= v:
-        j += 1
-    return j
-
-
-@njit_callee
-def _nearest(grid: np.ndarray, v: float, j: int) -> int:
-    """The index of the grid value nearest to ``v`` among j and j + 1 (the lower on a tie)."""
-    if j + 1 < grid.shape[0] and grid[j + 1] - v < v - grid[j]:
-        return j + 1
-    return j
-
-
-@njit_callee
 def box_controls(
     s: np.ndarray,
     ctrl: np.ndarray,
@@ -188,27 +159,17 @@ def box_controls(
 
     The targets ``alpha_cmd``, ``psi_cmd`` [rad] are clipped to the grids' ranges
     [alpha_min, alpha_max] x [psi_min, psi_max], then to at most ``ap[AP_MAX_DALPHA]``,
-    ``ap[AP_MAX_DPSI]`` [rad] from the angles applied so far (``ctrl``), which they replace.
-    CL and CD are interpolated linearly in alpha between the table's points,
-    (1 - w) c_j + w c_(j+1), so a command on a grid value gives the table's value exactly;
-    the state's indices ``S_IALPHA``, ``S_IPSI`` become the nearest grid points (for the
-    discrete observation).
+    ``ap[AP_MAX_DPSI]`` [rad] from the angles applied so far (``ctrl``), which they replace
+    (:func:`~kitetow.physics.decision.continuous_controls`: CL and CD interpolated linearly in
+    alpha; the state's indices ``S_IALPHA``, ``S_IPSI`` become the nearest grid points, for
+    the discrete observation).
     """
-    a = _rate_limited(alpha_cmd, ctrl[C_ALPHA], alpha_tab[0], alpha_tab[-1], ap[AP_MAX_DALPHA])
-    ps = _rate_limited(psi_cmd, ctrl[C_PSI], psi_tab[0], psi_tab[-1], ap[AP_MAX_DPSI])
+    a, ps, cl, cd = continuous_controls(
+        s, alpha_cmd, psi_cmd, ctrl[C_ALPHA], ctrl[C_PSI], ap[AP_MAX_DALPHA], ap[AP_MAX_DPSI],
+        alpha_tab, cl_tab, cd_tab, psi_tab,
+    )  # fmt: skip
     ctrl[C_ALPHA] = a
     ctrl[C_PSI] = ps
-    j = _grid_interval(alpha_tab, a)
-    if alpha_tab.shape[0] > 1:
-        w = (a - alpha_tab[j]) / (alpha_tab[j + 1] - alpha_tab[j])
-        w = min(max(w, 0.0), 1.0)
-        cl = (1.0 - w) * cl_tab[j] + w * cl_tab[j + 1]
-        cd = (1.0 - w) * cd_tab[j] + w * cd_tab[j + 1]
-    else:
-        cl = cl_tab[0]
-        cd = cd_tab[0]
-    s[S_IALPHA] = float(_nearest(alpha_tab, a, j))
-    s[S_IPSI] = float(_nearest(psi_tab, ps, _grid_interval(psi_tab, ps)))
     return cl, cd, ps
 
 

@@ -31,7 +31,7 @@ from kitetow.env.spaces import (
     V_N_STEPS,
     V_VX,
 )
-from kitetow.physics.decision import N_ACTIONS, reset_state
+from kitetow.physics.decision import N_ACTIONS, max_spacing, reset_state
 from kitetow.physics.layout import (
     P_DT,
     P_N_MAX,
@@ -136,8 +136,8 @@ class EnvSetup:
         else:
             ap[AP_BOX] = 1.0
             # one grid step per decision at most: the largest spacing of each grid
-            ap[AP_MAX_DALPHA] = _max_spacing(phys.alpha) if rate_limit else math.inf
-            ap[AP_MAX_DPSI] = _max_spacing(phys.psi) if rate_limit else math.inf
+            ap[AP_MAX_DALPHA] = max_spacing(phys.alpha) if rate_limit else math.inf
+            ap[AP_MAX_DPSI] = max_spacing(phys.psi) if rate_limit else math.inf
             lo = np.array([phys.alpha[0], phys.psi[0]], dtype=np.float32)
             hi = np.array([phys.alpha[-1], phys.psi[-1]], dtype=np.float32)
             act_space = spaces.Box(lo, hi, dtype=np.float32)
@@ -240,11 +240,6 @@ class EnvSetup:
             info[key] = v[j]
         info["physics_steps"] = int(v[V_N_STEPS])
         return info
-
-
-def _max_spacing(grid: NDArray[np.float64]) -> float:
-    """The largest step between neighbours of ``grid`` [rad] (0 for a single value)."""
-    return float(np.max(np.diff(grid))) if grid.shape[0] > 1 else 0.0
 
 
 def _feature_bounds(

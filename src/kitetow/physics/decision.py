@@ -101,6 +101,80 @@ def apply_action(s: np.ndarray, action: int, n_alpha: int, n_psi: int) -> None:
     s[S_IPSI] = float(min(max(ip, 0), n_psi - 1))
 
 
+def max_spacing(grid: np.ndarray) -> float:
+    """The largest step between neighbours of ``grid`` (0 for a single value): the rate limit
+    of one grid step per decision of the environments' Box actions."""
+    return float(np.max(np.diff(grid))) if grid.shape[0] > 1 else 0.0
+
+
+@njit_callee
+def rate_limited(target: float, current: float, lo: float, hi: float, max_step: float) -> float:
+    """``target`` clipped to [lo, hi], then to within ``max_step`` of ``current`` (the target
+    itself, unchanged, whenever it is within reach)."""
+    v = min(max(target, lo), hi)
+    if v - current > max_step:
+        v = current + max_step
+    elif current - v > max_step:
+        v = current - max_step
+    return v
+
+
+@njit_callee
+def grid_interval(grid: np.ndarray, v: float) -> int:
+    """The largest j <= n - 2 with grid[j] <= v (0 for a grid of one value)."""
+    j = 0
+    while j < grid.shape[0] - 2 and grid[j + 1] <= v:
+        j += 1
+    return j
+
+
+@njit_callee
+def nearest_index(grid: np.ndarray, v: float, j: int) -> int:
+    """The index of the grid value nearest to ``v`` among j and j + 1 (the lower on a tie)."""
+    if j + 1 < grid.shape[0] and grid[j + 1] - v < v - grid[j]:
+        return j + 1
+    return j
+
+
+@njit_callee
+def continuous_controls(
+    s: np.ndarray,
+    alpha_cmd: float,
+    psi_cmd: float,
+    alpha_now: float,
+    psi_now: float,
+    max_dalpha: float,
+    max_dpsi: float,
+    alpha_tab: np.ndarray,
+    cl_tab: np.ndarray,
+    cd_tab: np.ndarray,
+    psi_tab: np.ndarray,
+) -> tuple[float, float, float, float]:
+    """The applied angles and aerodynamic coefficients (alpha, psi, cl, cd) of a continuous
+    command; sets the state's grid indices (``S_IALPHA``, ``S_IPSI``) to the nearest points.
+
+    The targets ``alpha_cmd``, ``psi_cmd`` [rad] are clipped to the grids' ranges, then to
+    within ``max_dalpha``, ``max_dpsi`` [rad] of the angles applied so far (``alpha_now``,
+    ``psi_now``). CL and CD are interpolated linearly in alpha between the table's points,
+    (1 - w) c_j + w c_(j+1), so a command on a grid value gives the table's value exactly.
+    The towing environment's Box actions and the pumping environment's share this function.
+    """
+    a = rate_limited(alpha_cmd, alpha_now, alpha_tab[0], alpha_tab[-1], max_dalpha)
+    ps = rate_limited(psi_cmd, psi_now, psi_tab[0], psi_tab[-1], max_dpsi)
+    j = grid_interval(alpha_tab, a)
+    if alpha_tab.shape[0] > 1:
+        w = (a - alpha_tab[j]) / (alpha_tab[j + 1] - alpha_tab[j])
+        w = min(max(w, 0.0), 1.0)
+        cl = (1.0 - w) * cl_tab[j] + w * cl_tab[j + 1]
+        cd = (1.0 - w) * cd_tab[j] + w * cd_tab[j + 1]
+    else:
+        cl = cl_tab[0]
+        cd = cd_tab[0]
+    s[S_IALPHA] = float(nearest_index(alpha_tab, a, j))
+    s[S_IPSI] = float(nearest_index(psi_tab, ps, grid_interval(psi_tab, ps)))
+    return a, ps, cl, cd
+
+
 @njit_callee
 def is_finite_state(s: np.ndarray) -> bool:
     """True when every position and velocity is finite."""

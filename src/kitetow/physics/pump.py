@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from kitetow._jit import njit, njit_callee, njit_inline
 from kitetow.config import Config
 from kitetow.config.pump import PumpConfig
-from kitetow.physics.decision import apply_action
+from kitetow.physics.decision import apply_action, continuous_controls
 from kitetow.physics.dynamics import aerodynamic_force
 from kitetow.physics.layout import (
     CRASHED,
@@ -67,13 +67,16 @@ Q_WIND_T0 = S_WIND_T0  # flow-time offset of this episode [s]
 Q_STEP = 16  # physics steps done in this episode [-]
 Q_AKX, Q_AKY, Q_AKZ = 17, 18, 19  # kite acceleration of the last step [m/s^2]
 Q_LACC = 20  # reel acceleration L'' of the last step [m/s^2]
-N_PUMP_STATE = 21
+Q_ALPHA = 21  # attack angle applied in the current decision [rad] (set by the environments)
+Q_PSI = 22  # bank angle applied in the current decision [rad] (set by the environments)
+N_PUMP_STATE = 23
 assert (Q_IALPHA, Q_IPSI, Q_WIND_T0) == (13, 14, 15)
 
 PUMP_STATE_NAMES: tuple[str, ...] = (
     "kite_x", "kite_y", "kite_z", "kite_vx", "kite_vy", "kite_vz", "tether_length",
     "reel_speed", "reel_work", "time", "tension", "sin_beta", "reel_command", "i_alpha",
     "i_psi", "wind_time_offset", "step", "kite_ax", "kite_ay", "kite_az", "reel_acceleration",
+    "alpha", "psi",
 )  # fmt: skip
 
 # ----------------------------------------------------------------------------- decision output
@@ -508,6 +511,52 @@ def reel_speed_command(pp: Any, reel: int) -> float:
     if reel == REEL_IN:
         return -pp.v_in
     return 0.0
+
+
+@njit_callee
+def reel_class(vc: float) -> int:
+    """The reel action a commanded speed ``vc`` [m/s] stands for: ``REEL_OUT`` when positive,
+    ``REEL_IN`` when negative, ``REEL_HOLD`` at zero (what the guidance's phase follows)."""
+    if vc > 0.0:
+        return REEL_OUT
+    if vc < 0.0:
+        return REEL_IN
+    return REEL_HOLD
+
+
+@njit
+def pump_decision_box(
+    s: np.ndarray,
+    pp: Any,
+    alpha_table: np.ndarray,
+    cl_table: np.ndarray,
+    cd_table: np.ndarray,
+    psi_table: np.ndarray,
+    alpha_cmd: float,
+    psi_cmd: float,
+    vc_cmd: float,
+    max_dalpha: float,
+    max_dpsi: float,
+    step: Any,
+    wind: Any,
+    wdata: Any,
+    wrng: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """One decision of continuous commands: attack and bank angle targets ``alpha_cmd``,
+    ``psi_cmd`` [rad] through :func:`~kitetow.physics.decision.continuous_controls` (clipped
+    to the grids' ranges and to ``max_dalpha``, ``max_dpsi`` [rad] from the angles applied so
+    far, ``s[Q_ALPHA]``, ``s[Q_PSI]``, which they replace; CL, CD interpolated in alpha), the
+    reel speed command ``vc_cmd`` [m/s] clipped to [-v_in, v_out] (the discrete reel commands
+    are its ends and 0); then ``n_sub`` physics steps as :func:`pump_decision`."""
+    a, ps, cl, cd = continuous_controls(
+        s, alpha_cmd, psi_cmd, s[Q_ALPHA], s[Q_PSI], max_dalpha, max_dpsi, alpha_table,
+        cl_table, cd_table, psi_table,
+    )  # fmt: skip
+    s[Q_ALPHA] = a
+    s[Q_PSI] = ps
+    vc = min(max(vc_cmd, -pp.v_in), pp.v_out)
+    return pump_interval(s, pp, cl, cd, ps, vc, int(pp.n_sub), step, wind, wdata, wrng, out)
 
 
 @njit

@@ -246,6 +246,7 @@ def pump_vector_step(
     cd: np.ndarray,
     alpha: np.ndarray,
     psi: np.ndarray,
+    ap: np.ndarray,
     start: np.ndarray,
     step: Any,
     wind: Any,
@@ -266,7 +267,8 @@ def pump_vector_step(
     """One step of every pumping environment, in parallel over the environments.
 
     Environment i: ``modes[i]`` = MODE_RESET starts a new episode (status RUNNING), MODE_STEP
-    takes the decision ``acts[i]`` (0..26) through :func:`kitetow.pump_env.pump_env_step` and
+    takes the decision ``acts[i]`` (float64[3]: the action 0..26 first, or the Box targets, as
+    the action parameters ``ap`` say) through :func:`kitetow.pump_env.pump_env_step` and
     fills ``status[i]`` and ``res[i]`` (``PV_*``); with ``same_step`` an ended episode keeps
     its last results in ``final_res[i]`` and restarts at once. Each environment touches only
     its own rows, so the results do not depend on the number of threads.
@@ -278,7 +280,7 @@ def pump_vector_step(
             status[i] = RUNNING
         elif modes[i] == MODE_STEP:
             status[i] = pump_env_step(
-                env_s[i], env_g[i], pp, cl, cd, alpha, psi, acts[i], step, wind, wdata,
+                env_s[i], env_g[i], pp, cl, cd, alpha, psi, acts[i], ap, step, wind, wdata,
                 env_rng[i], outs[i], gp, low, high, tk, res[i],
             )  # fmt: skip
             if same_step and status[i] != RUNNING:

@@ -53,7 +53,8 @@ class KitePumpVectorEnv(CompiledVectorEnv):
     """``num_envs`` copies of :class:`kitetow.pump_env.KitePumpEnv` advanced by one compiled call.
 
     Spaces are the single environment's batched: ``Box((N, 14), float32)`` observations
-    (:data:`~kitetow.pump_env.PUMP_FEATURES`), ``MultiDiscrete([27] * N)`` actions.
+    (:data:`~kitetow.pump_env.PUMP_FEATURES`), ``MultiDiscrete([27] * N)`` actions or, with
+    ``action="box"``, ``Box((N, 3), float32)`` (alpha [rad], psi [rad], reel command [m/s]).
     Observations, rewards, ``terminated``, ``truncated`` and ``info`` (dict of arrays with
     ``_key`` masks) are those of N single environments in a
     :class:`gymnasium.vector.SyncVectorEnv` with the same seeds, bit for bit.
@@ -66,6 +67,8 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         autoreset_mode: :attr:`~gymnasium.vector.AutoresetMode.NEXT_STEP` (Gymnasium's default)
             or ``SAME_STEP`` (as :class:`~kitetow.vector_env.KiteTowVectorEnv`).
         render_mode: must be None.
+        action, rate_limit: as :class:`kitetow.pump_env.KitePumpEnv` (``"discrete"`` or
+            ``"box"``; the Box commands' rate limit).
     """
 
     env_id = "kitetow/KitePump-v0"
@@ -86,10 +89,12 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         tension_bound: float = 1e6,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        action: str = "discrete",
+        rate_limit: bool = True,
     ) -> None:
         single = KitePumpEnv(
             config, wind=wind, duration=duration, speed_bound=speed_bound,
-            tension_bound=tension_bound,
+            tension_bound=tension_bound, action=action, rate_limit=rate_limit,
         )  # fmt: skip
         self._single = single
         cfg = single.config
@@ -98,13 +103,15 @@ class KitePumpVectorEnv(CompiledVectorEnv):
             single.observation_space, single.action_space,
         )  # fmt: skip
         self.observation_mode = "box"
-        self.action_mode = "discrete"
+        self.action_mode = single.action_mode
         self.features = PUMP_FEATURES
         self.duration = single.duration
         n = self.num_envs
         self._s = np.zeros((n, N_PUMP_STATE))
         self._g = np.zeros((n, N_G))
-        self._acts = np.zeros(n, dtype=np.int64)
+        self._acts = np.zeros((n, 3))
+        if self.action_mode == "box":
+            self._acts[:] = single.probe_action()
         self._modes = np.full(n, MODE_IDLE, dtype=np.int64)
         self._out = np.zeros((n, N_PUMP_OUT))
         self._status = np.zeros(n, dtype=np.int64)
@@ -130,7 +137,7 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         start, gp, low, high, tk = self._single.kernel_constants
         return (
             self._s, self._g, self._acts, self._modes, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi,
-            start, self._step, self._single.wind.kernel, self._wdata, self._wrng,
+            self._single.action_params, start, self._step, self._single.wind.kernel, self._wdata, self._wrng,
             self._next_rng, self._next_start, self._out, self._status, gp, low, high, tk,
             self._res, self.autoreset_mode == AutoresetMode.SAME_STEP, self._final_res,
         )  # fmt: skip
@@ -184,10 +191,23 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         self._next_start[i] = (ia, ip, t0)
 
     def _set_actions(self, actions: Any) -> None:
-        self._acts[:] = self._check_discrete(actions, N_PUMP_ACTIONS)
+        """Check the batch of actions and write it into the kernels' float64 (N, 3) buffer."""
+        n = self.num_envs
+        if self.action_mode == "discrete":
+            self._acts[:, 0] = self._check_discrete(actions, N_PUMP_ACTIONS)
+            return
+        a = np.asarray(actions)
+        if a.shape != (n, 3) or not np.issubdtype(a.dtype, np.number):
+            raise ValueError(
+                f"actions: must be {n} rows of (alpha [rad], psi [rad], reel command [m/s]) "
+                f"(shape ({n}, 3)), got shape {a.shape}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions: every (alpha, psi, reel command) target must be finite")
+        self._acts[:] = a
 
     def _observations(self, res: NDArray[np.float64], final: bool) -> Any:
         return res[:, :N_PUMP_OBS].astype(np.float32)
 
     def __repr__(self) -> str:
-        return f"KitePumpVectorEnv(num_envs={self.num_envs})"
+        return f"KitePumpVectorEnv(num_envs={self.num_envs}, action={self.action_mode!r})"
