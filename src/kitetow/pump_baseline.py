@@ -22,6 +22,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,10 +46,12 @@ from kitetow.physics.pump import (
     Q_L,
     Q_T,
     Q_TENSION,
+    Q_VC,
     Q_VR,
     REEL_HOLD,
     REEL_IN,
     REEL_OUT,
+    reel_class,
 )
 from kitetow.pump_env import (
     N_PUMP_OBS,
@@ -367,17 +370,22 @@ def fly_policies(
     *,
     wind: WindSource | None = None,
     duration: float | None = None,
+    action: str = "discrete",
 ) -> list[tuple[CycleStats, NDArray[np.float64]]]:
     """Fly one episode of :func:`fly_policy` per seed, side by side: at every decision
     ``act(obs, running)`` gets the observations of all the episodes (an ``(n, 14)`` float32
     block; a finished episode keeps its last row, ``running`` is False there) and returns
     ``n`` actions 0..26 (those of finished episodes are ignored), so a model makes one forward
-    pass per decision for all of them. Every decision of every episode is one call of the
+    pass per decision for all of them; with ``action="box"`` ``(n, 3)`` continuous targets
+    (alpha [rad], psi [rad], reel command [m/s]) of ``KitePumpEnv(action="box")`` instead
+    (recorded with ``REC_REEL`` the reel action the command's sign stands for and
+    ``REC_ACTION`` NaN). Every decision of every episode is one call of the
     environment's compiled step (:func:`kitetow.pump_env.pump_env_step`) with that episode's
     own state and streams, so an episode flies as it would alone for the same actions.
     Returns (cycle statistics, ``REC_*`` rows) per seed."""
     trainer = PumpTrainer(config, wind)
-    env = KitePumpEnv(config, wind=trainer.wind, duration=duration)
+    env = KitePumpEnv(config, wind=trainer.wind, duration=duration, action=action)
+    box = env.action_mode == "box"
     pa = env.arrays
     _, gp, low, high, tk = env.kernel_constants
     data = tuple(trainer.wind.data)
@@ -402,15 +410,17 @@ def fly_policies(
     obs = res[:, :N_PUMP_OBS].astype(np.float32)
     act_row, ap = np.zeros(3), env.action_params
     while running.any():
-        actions = np.asarray(act(obs, running.copy())).reshape(-1)
-        if actions.shape != (n_ep,):
-            raise ValueError(f"policy actions of shape {actions.shape}: expected ({n_ep},)")
+        actions = _checked_actions(act(obs, running.copy()), n_ep, box)
         for i in np.flatnonzero(running).tolist():
-            a = int(actions[i])
-            if not 0 <= a < 27:
-                raise ValueError(f"policy action = {actions[i]!r}: expected an integer in 0..26")
             si, oi = s[i], out[i]
-            act_row[0] = a
+            if box:
+                act_row[:] = actions[i]
+            else:
+                act_row[0] = a = int(actions[i])
+                if not 0 <= a < 27:
+                    raise ValueError(
+                        f"policy action = {actions[i]!r}: expected an integer in 0..26"
+                    )
             status[i] = pump_env_step(
                 si, g[i], pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi, act_row, ap, trainer.step,
                 trainer.wind.kernel, data, rngs[i], oi, gp, low, high, tk, res[i],
@@ -419,7 +429,10 @@ def fly_policies(
             row[REC_T], row[REC_X], row[REC_Y], row[REC_Z] = si[Q_T], si[Q_KX], si[Q_KY], si[Q_KZ]
             row[REC_L], row[REC_VR], row[REC_TENSION] = si[Q_L], si[Q_VR], si[Q_TENSION]
             row[REC_T_MAX], row[REC_ENERGY] = oi[PO_T_MAX], oi[PO_ENERGY]
-            row[REC_REEL], row[REC_ACTION] = float(a // 9), float(a)
+            if box:
+                row[REC_REEL], row[REC_ACTION] = float(reel_class(si[Q_VC])), math.nan
+            else:
+                row[REC_REEL], row[REC_ACTION] = float(a // 9), float(a)
             row[REC_SPEED] = math.sqrt(si[Q_KVX] ** 2 + si[Q_KVY] ** 2 + si[Q_KVZ] ** 2)
             n[i] += 1
             obs[i] = res[i, :N_PUMP_OBS]
@@ -430,3 +443,21 @@ def fly_policies(
         (record_cycles(rec[i, : n[i]], dt, STATUS_NAMES[status[i]]), rec[i, : n[i]].copy())
         for i in range(n_ep)
     ]
+
+
+def _checked_actions(actions: object, n: int, box: bool) -> NDArray[Any]:
+    """A policy's actions for ``n`` episodes: ``(n,)`` (discrete) or ``(n, 3)`` finite
+    targets (box), else a ``ValueError`` naming the shape."""
+    a = np.asarray(actions)
+    if box:
+        a = a.astype(np.float64).reshape(n, -1) if a.size == 3 * n else a
+        if a.shape != (n, 3) or not np.all(np.isfinite(a)):
+            raise ValueError(
+                f"policy actions of shape {a.shape}: expected ({n}, 3) finite (alpha [rad], psi "
+                "[rad], reel command [m/s]) targets"
+            )
+        return a
+    a = a.reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f"policy actions of shape {a.shape}: expected ({n},)")
+    return a

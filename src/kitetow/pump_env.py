@@ -314,6 +314,13 @@ def pump_action_space(pa: PumpArrays, pc: PumpConfig, action: str) -> spaces.Spa
     return spaces.Box(lo, hi, dtype=np.float32)
 
 
+def config_action_space(config: Config, action: str) -> spaces.Space[Any]:
+    """The action space of ``KitePumpEnv(config, action=action)``, without building one."""
+    if action not in PUMP_ACTIONS:
+        raise ValueError(f"action = {action!r}: expected one of {PUMP_ACTIONS}")
+    return pump_action_space(pack_pump(config, None), config.pump or PumpConfig(), action)
+
+
 def box_action(action: Any) -> NDArray[np.float64]:
     """A Box action as float64[3], or a ``ValueError`` naming what is wrong with it."""
     a = np.asarray(action, dtype=np.float64) if _numeric(action) else None

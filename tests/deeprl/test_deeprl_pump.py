@@ -19,6 +19,7 @@ from kitetow.config import Config, ConfigError, dump_config, parse_config
 from kitetow.deeprl.envs import make_sb3_vec_env
 from kitetow.physics.pump import N_PUMP_ACTIONS
 from kitetow.pump_baseline import fly_policies, fly_policy, pump_preset
+from kitetow.pump_env import KitePumpEnv
 from kitetow.rl.pump_trainer import PumpTrainer
 from kitetow.runs import load_metrics
 
@@ -40,8 +41,8 @@ def _pump_config(algo: str = "ppo", total: int = 128, **deeprl: Any) -> Config:
 @pytest.mark.parametrize(
     ("deeprl", "match"),
     [
-        ({"algo": "sac"}, "deeprl.algo"),
-        ({"action": "box", "algo": "ppo"}, "deeprl.action"),
+        ({"algo": "sac", "action": "discrete"}, "deeprl.action"),
+        ({"algo": "dqn", "action": "box"}, "deeprl.action"),
         ({"observation": "discrete"}, "deeprl.observation"),
         ({"features": ["alpha"]}, "deeprl.features"),
         ({"task": "kite"}, "deeprl.task"),
@@ -56,8 +57,10 @@ def test_bad_task_and_spaces_of_the_env_factory() -> None:
     cfg = Config()
     with pytest.raises(ValueError, match="task = 'walk'"):
         make_sb3_vec_env(cfg, 1, 0, "discrete", "box", task="walk")
-    with pytest.raises(ValueError, match="Discrete"):
-        make_sb3_vec_env(cfg, 1, 0, "box", "box", task="pump")
+    with pytest.raises(ValueError, match="one Box observation"):
+        make_sb3_vec_env(cfg, 1, 0, "box", "discrete", task="pump")
+    with pytest.raises(ValueError, match="scale_action: action = 'discrete'"):
+        make_sb3_vec_env(cfg, 1, 0, "discrete", "box", task="pump", scale_action=True)
 
 
 def test_fly_policy_is_the_rollout_of_kitetow_pump_evaluate() -> None:
@@ -117,10 +120,6 @@ def test_cli_bad_task_and_algo(tmp_path: Path) -> None:
     r = runner.invoke(app, ["deeprl", "train", "--task", "pump", "--algo", "a2c"])
     assert r.exit_code == 2
     assert "--algo 'a2c'" in r.output
-    r = runner.invoke(app, ["deeprl", "train", "--task", "pump", "--algo", "sac", "--out",
-                            str(tmp_path / "r")])  # fmt: skip
-    assert r.exit_code != 0
-    assert "deeprl.algo" in r.output
 
 
 def _train_cli(cfg: Config, tmp_path: Path) -> tuple[Path, str]:
@@ -162,6 +161,73 @@ def test_pump_validation_scores_the_energy_of_whole_episodes(tmp_path: Path) -> 
     r = runner.invoke(app, ["deeprl", "evaluate", str(run), "--length", "2", "--model", "final"])
     assert r.exit_code == 0, r.output
     assert json.loads((run / "pump_results.json").read_text())["model"] == "model.zip"
+
+
+@pytest.mark.parametrize("scale_action", [False, True])
+def test_sac_learns_box_commands_on_the_pump_and_validation_rescores(
+    tmp_path: Path, scale_action: bool
+) -> None:
+    """SAC (Box actions: alpha, psi, reel command) on the pumping task: trained, validated
+    and evaluated through the CLI; the best score is the energy of the validation episodes
+    flown again from the saved model (mapped from [-1, 1] with ``scale_action``)."""
+    from kitetow.deeprl.algos import load_model
+    from kitetow.deeprl.evaluate import block_actor
+    from kitetow.deeprl.runs import BEST_MODEL_FILE, Checkpoint, validation_seed
+    from kitetow.pump_env import config_action_space
+    from kitetow.rl.pump_trainer import REC_ACTION, REC_ENERGY, REC_REEL
+
+    cfg = _pump_config(
+        "sac", validation_episodes=2, validation_duration=2.0, select="best",
+        scale_action=scale_action,
+    )  # fmt: skip
+    assert cfg.deeprl is not None
+    assert cfg.deeprl.action_kind == "box"
+    run, output = _train_cli(cfg, tmp_path)
+    assert "best validation: mean reel power [W]" in output
+    best = Checkpoint.load(run).best
+    assert best is not None
+    model = load_model(cfg, run / BEST_MODEL_FILE)
+    assert model.action_space.shape == (3,)
+    space = config_action_space(cfg, "box")
+    if scale_action:
+        assert float(model.action_space.low[2]) == -1.0
+    else:
+        assert model.action_space == space
+    seeds = [validation_seed(cfg.seed) + i for i in range(2)]
+    flights = fly_policies(
+        cfg, block_actor(model, False, seeds, space), seeds, duration=2.0, action="box"
+    )
+    energy = sum(float(np.sum(rec[:, REC_ENERGY])) for _, rec in flights)
+    assert energy / 4.0 == best["score"]
+    rec = flights[0][1]
+    assert np.all(np.isnan(rec[:, REC_ACTION]))
+    assert set(np.unique(rec[:, REC_REEL])) <= {0.0, 1.0, 2.0}
+    r = CliRunner().invoke(app, ["deeprl", "evaluate", str(run), "--length", "2"])
+    assert r.exit_code == 0, r.output
+    res = json.loads((run / "pump_results.json").read_text())
+    assert res["action"] == "box"
+    assert res["model"] == BEST_MODEL_FILE
+
+
+def test_box_flights_check_the_policys_actions() -> None:
+    cfg = _pump_config()
+    with pytest.raises(ValueError, match=r"expected \(2, 3\) finite"):
+        fly_policies(cfg, lambda obs, run: np.zeros((2, 2)), [0, 1], duration=1.0, action="box")
+    with pytest.raises(ValueError, match=r"expected \(1, 3\) finite"):
+        fly_policies(cfg, lambda obs, run: [[0.2, np.nan, 1.0]], [0], duration=1.0, action="box")
+    # the grid values of the observed angles and the reel-out speed fly as action 22 does
+    pc = cfg.pump
+    assert pc is not None
+    pa = KitePumpEnv(cfg).arrays
+
+    def on_grid(obs: np.ndarray, run: np.ndarray) -> list[list[float]]:
+        ia = int(np.argmin(np.abs(pa.alpha - obs[0, 9])))
+        ip = int(np.argmin(np.abs(pa.psi - obs[0, 10])))
+        return [[float(pa.alpha[ia]), float(pa.psi[ip]), pc.reel_out_speed]]
+
+    ((_, disc),) = fly_policies(cfg, lambda obs, run: [22], [3], duration=1.0)
+    ((_, box),) = fly_policies(cfg, on_grid, [3], duration=1.0, action="box")
+    np.testing.assert_array_equal(np.delete(disc, 11, axis=1), np.delete(box, 11, axis=1))
 
 
 def test_cli_evaluates_a_pump_run_in_another_wind(tmp_path: Path) -> None:

@@ -297,6 +297,7 @@ def evaluate_pump_deep(
     ``wind.json`` naming the run and the wind. Returns the results (mean cycle power [W],
     ..., ``wind``: the wind flown)."""
     from kitetow.deeprl.evaluate import block_actor, load_deep_policy
+    from kitetow.pump_env import config_action_space
     from kitetow.runs import load_run_config
     from kitetow.wind import make_wind
 
@@ -320,8 +321,9 @@ def evaluate_pump_deep(
     policy = load_deep_policy(run_dir, model=model, stochastic=stochastic)
     seeds = [seed + i for i in range(episodes)]
     wind = make_wind(config.wind)  # built (a gridded flow read) once for every flight
-    act = block_actor(policy.model, policy.stochastic, seeds)
-    flights = fly_policies(config, act, seeds, wind=wind, duration=duration)
+    space = config_action_space(config, policy.action)
+    act = block_actor(policy.model, policy.stochastic, seeds, space)
+    flights = fly_policies(config, act, seeds, wind=wind, duration=duration, action=policy.action)
     fb_flights = [feedback_cycles(config, wind=wind, seed=s, duration=duration) for s in seeds]
     learned, rec = flights[0]
     feedback, fb_rec = fb_flights[0]
@@ -332,6 +334,7 @@ def evaluate_pump_deep(
         "model": policy.meta.get("model"),
         "model_sha256": policy.model_sha256,
         "actions": "stochastic" if policy.stochastic else "deterministic",
+        "action": policy.action,
         "seed": seed,
         "evaluation_duration_s": pc.duration if duration is None else duration,
         "learned": _stats_dict(learned),

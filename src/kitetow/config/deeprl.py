@@ -34,8 +34,6 @@ STOCHASTIC_ALGOS: tuple[str, ...] = ("ppo",)
 #: The models of a deep-RL run an evaluation can fly (``deeprl.select``, ``--model``).
 ModelChoice = Literal["final", "best"]
 MODEL_CHOICES: tuple[str, ...] = get_args(ModelChoice)
-#: Algorithms that fit the pumping task's Discrete(27) actions.
-PUMP_ALGOS: tuple[str, ...] = tuple(a for a, acts in ALGO_ACTIONS.items() if "discrete" in acts)
 #: Features of the environment's Box observation (:data:`kitetow.env.BOX_FEATURES`).
 BOX_FEATURE_NAMES: tuple[str, ...] = (
     "alpha", "psi", "beta", "kite_height", "kite_x_rel", "kite_y_rel", "kite_vx", "kite_vy",
@@ -62,8 +60,8 @@ class DeepRLConfig(StrictModel):
         "tow",
         description=(
             "'tow': the towing task (kitetow/KiteTow-v0); 'pump': the pumping ground station "
-            "(kitetow/KitePump-v0, its [pump] section; Discrete(27) actions, Box(14) "
-            "observation: algo ppo or dqn) [-]"
+            "(kitetow/KitePump-v0, its [pump] section; Discrete(27) or Box(3) actions, the "
+            "Box(14) observation) [-]"
         ),
     )
     algo: Literal["dqn", "ppo", "sac", "td3"] = Field(
@@ -72,8 +70,9 @@ class DeepRLConfig(StrictModel):
     action: Literal["discrete", "box"] | None = Field(
         None,
         description=(
-            "action space: 'discrete' (the paper's 9 actions) or 'box'; default: 'box' for sac "
-            "and td3, 'discrete' otherwise [-]"
+            "action space: 'discrete' (the paper's 9 actions; pump: 27) or 'box' (continuous "
+            "(alpha, psi) targets; pump: and the reel command); default: 'box' for sac and "
+            "td3, 'discrete' otherwise [-]"
         ),
     )
     observation: Literal["discrete", "box"] = Field(
@@ -96,7 +95,7 @@ class DeepRLConfig(StrictModel):
     scale_action: bool = Field(
         False,
         description=(
-            "show Box actions to the algorithm as [-1, 1], mapped onto the (alpha, psi) bounds "
+            "show Box actions to the algorithm as [-1, 1], mapped onto the action bounds "
             "(stable-baselines3's recommendation; the evaluation maps the model's actions from "
             "its own action space); box action only [-]"
         ),
@@ -237,24 +236,17 @@ class DeepRLConfig(StrictModel):
         return self
 
     def _check_pump(self) -> None:
-        """The pumping env has one action space (Discrete(27)) and one observation (Box(14))."""
-        if self.algo not in PUMP_ALGOS:
-            raise PydanticCustomError(
-                KEY_ERROR,
-                "{key} = {value}: the pump task has Discrete(27) actions; use {need}",
-                {"key": "deeprl.algo", "value": repr(self.algo),
-                 "need": " or ".join(repr(a) for a in PUMP_ALGOS)},
-            )  # fmt: skip
+        """The pumping env has one observation (Box(14)); its actions are Discrete(27) or
+        Box(3), which the generic check matches with the algorithm."""
         for key, value, want in (
-            ("action", self.action, ("discrete", None)),
             ("observation", self.observation, ("box",)),
             ("features", self.features, (None,)),
         ):
             if value not in want:
                 raise PydanticCustomError(
                     KEY_ERROR,
-                    "{key} = {value}: the pump task has one action space (Discrete(27)) and one "
-                    "observation (Box of the 14 features of docs/pump.md); leave it unset",
+                    "{key} = {value}: the pump task has one observation (the Box of the 14 "
+                    "features of docs/pump.md); leave it unset",
                     {"key": f"deeprl.{key}", "value": repr(value)},
                 )
 

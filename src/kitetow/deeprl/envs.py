@@ -27,11 +27,12 @@ def make_sb3_vec_env(
     """A stable-baselines3 ``VecEnv`` of ``n_envs`` environments of ``config``.
 
     ``task`` ``"pump"``: :class:`kitetow.vector_env.sb3.KitePumpVecEnv`, ``n_envs`` pumping
-    environments (``kitetow/KitePump-v0`` of ``config``'s ``[pump]`` section, Discrete(27)
-    actions, the Box(14) observation: ``action`` must be ``"discrete"`` and ``observation``
-    ``"box"``), one compiled call per step; environment i equals
-    ``KitePumpEnv(config).reset(seed=seed + i)`` step for step. The rest of this docstring
-    is the towing task's (``task`` ``"tow"``, the default).
+    environments (``kitetow/KitePump-v0`` of ``config``'s ``[pump]`` section; ``action``
+    ``"discrete"`` (Discrete(27)) or ``"box"`` ((alpha, psi, reel command) targets, with
+    ``scale_action`` shown as ``Box(-1, 1)``); the Box(14) observation: ``observation`` must be
+    ``"box"`` and ``features`` None), one compiled call per step; environment i equals
+    ``KitePumpEnv(config, action=action).reset(seed=seed + i)`` step for step. The rest of
+    this docstring is the towing task's (``task`` ``"tow"``, the default).
 
     The compiled :class:`kitetow.vector_env.sb3.KiteTowVecEnv`: one compiled call per step
     advances the ``n_envs`` environments (the scalar decision kernel, in parallel over the
@@ -53,26 +54,27 @@ def make_sb3_vec_env(
         raise ValueError(f"n_envs = {n_envs!r}: must be an integer >= 1")
     if task not in TASKS:
         raise ValueError(f"task = {task!r}: valid: {', '.join(TASKS)}")
+    if action not in ACTIONS:
+        raise ValueError(f"action = {action!r}: valid: {', '.join(ACTIONS)}")
+    if scale_action and action != "box":
+        raise ValueError(f"scale_action: action = {action!r} is not 'box' (nothing to scale)")
     if task == "pump":
-        if (action, observation, features) != ("discrete", "box", None):
+        if (observation, features) != ("box", None):
             raise ValueError(
-                f"task = 'pump': action = {action!r}, observation = {observation!r}, features "
-                f"= {features!r}: the pumping env has Discrete(27) actions and one Box "
-                "observation (expected 'discrete', 'box', None)"
+                f"task = 'pump': observation = {observation!r}, features = {features!r}: the "
+                "pumping env has one Box observation (expected 'box', None)"
             )
         sb3()
         from kitetow.vector_env.sb3 import KitePumpVecEnv
 
-        return KitePumpVecEnv(int(n_envs), config, seed=int(seed))
-    if action not in ACTIONS:
-        raise ValueError(f"action = {action!r}: valid: {', '.join(ACTIONS)}")
+        return KitePumpVecEnv(
+            int(n_envs), config, seed=int(seed), action=action, scale_action=scale_action
+        )
     if observation not in OBSERVATIONS:
         raise ValueError(f"observation = {observation!r}: valid: {', '.join(OBSERVATIONS)}")
     sb3()
     from kitetow.vector_env.sb3 import KiteTowVecEnv
 
-    if scale_action and action != "box":
-        raise ValueError(f"scale_action: action = {action!r} is not 'box' (nothing to scale)")
     kwargs: dict[str, Any] = {"observation": observation, "action": action}
     if observation == "box" and features is not None:
         kwargs["features"] = tuple(features)

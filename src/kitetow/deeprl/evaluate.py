@@ -247,24 +247,36 @@ class ActionSampler:
 
 
 def block_actor(
-    model: Any, stochastic: bool, seeds: Sequence[int]
-) -> Callable[[NDArray[np.float32], NDArray[np.bool_]], NDArray[np.int64]]:
+    model: Any, stochastic: bool, seeds: Sequence[int], env_space: Any = None
+) -> Callable[[NDArray[np.float32], NDArray[np.bool_]], NDArray[Any]]:
     """``model``'s choices for a block of observations, one row per episode of ``seeds`` (the
     ``act`` of :func:`kitetow.pump_baseline.fly_policies`): one forward pass for all rows,
     the most likely actions, or with ``stochastic`` a draw per running episode from its stream
-    (:func:`action_stream` of its seed; finished episodes draw nothing)."""
+    (:func:`action_stream` of its seed; finished episodes draw nothing). Discrete models give
+    int64 actions; Box models float64 rows, mapped from the model's action space onto the
+    environment's ``env_space`` (needed for them) as :func:`_to_env_bounds` does."""
+    box = hasattr(getattr(model, "action_space", None), "low")
+    if box and env_space is None:
+        raise ValueError("env_space: needed for a model with Box actions")
+
+    def finish(a: Any) -> NDArray[Any]:
+        if not box:
+            return np.asarray(a).reshape(-1).astype(np.int64)
+        a = np.asarray(a, dtype=np.float64)
+        return _model_to_env("model", model, a.reshape(a.shape[0], -1), env_space)
+
     if stochastic:
         sampler = ActionSampler(model)
         streams = [action_stream(sd) for sd in seeds]
 
-        def draw(obs: NDArray[np.float32], running: NDArray[np.bool_]) -> NDArray[np.int64]:
+        def draw(obs: NDArray[np.float32], running: NDArray[np.bool_]) -> NDArray[Any]:
             live = [gen if run else None for gen, run in zip(streams, running, strict=True)]
-            return np.asarray(sampler.sample(obs, live), dtype=np.int64)
+            return finish(sampler.sample(obs, live))
 
         return draw
 
-    def act(obs: NDArray[np.float32], running: NDArray[np.bool_]) -> NDArray[np.int64]:
-        return np.asarray(model.predict(obs, deterministic=True)[0]).reshape(-1).astype(np.int64)
+    def act(obs: NDArray[np.float32], running: NDArray[np.bool_]) -> NDArray[Any]:
+        return finish(model.predict(obs, deterministic=True)[0])
 
     return act
 
@@ -573,7 +585,12 @@ def _to_env_bounds(policy: DeepPolicy, a: NDArray[np.float64], env_space: Any) -
     """Box actions in the model's action space mapped onto the environment's (alpha, psi)
     bounds ``env_space``: the identity unless the model was trained with
     ``deeprl.scale_action`` (its action space then is [-1, 1], the environment's is not)."""
-    space = getattr(policy.model, "action_space", None)
+    return _model_to_env(policy.name, policy.model, a, env_space)
+
+
+def _model_to_env(name: str, model: Any, a: NDArray[np.float64], env_space: Any) -> Any:
+    """:func:`_to_env_bounds` of the model ``model`` of policy ``name``."""
+    space = getattr(model, "action_space", None)
     if space is None or not hasattr(space, "low"):
         return a
     lo = np.asarray(space.low, dtype=np.float64)
@@ -584,7 +601,7 @@ def _to_env_bounds(policy: DeepPolicy, a: NDArray[np.float64], env_space: Any) -
         return a
     if not (np.all(lo == -1.0) and np.all(hi == 1.0)):
         raise ValueError(
-            f"policy {policy.name!r}: its action space [{lo}, {hi}] is neither the environment's "
+            f"policy {name!r}: its action space [{lo}, {hi}] is neither the environment's "
             f"[{env_lo}, {env_hi}] nor the scaled [-1, 1]"
         )
     return from_unit_box(a, env_lo, env_hi)

@@ -484,12 +484,14 @@ class Validator:
         if self.pump:
             from kitetow.deeprl.evaluate import block_actor
             from kitetow.pump_baseline import fly_policies
+            from kitetow.pump_env import config_action_space
             from kitetow.rl.pump_trainer import REC_ENERGY
 
             seeds = [self.seed + i for i in range(self.n_episodes)]
+            space = config_action_space(self.config, dc.action_kind)
             flights = fly_policies(
-                self.config, block_actor(model, dc.stochastic, seeds), seeds, wind=self.wind,
-                duration=self.duration,
+                self.config, block_actor(model, dc.stochastic, seeds, space), seeds,
+                wind=self.wind, duration=self.duration, action=dc.action_kind,
             )  # fmt: skip
             energy = sum(float(np.sum(rec[:, REC_ENERGY])) for _, rec in flights)
             return energy / (self.n_episodes * self.duration)

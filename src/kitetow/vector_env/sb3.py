@@ -241,8 +241,11 @@ class KitePumpVecEnv(CompiledVecEnv):
         num_envs: number of environments N [-].
         config: the configuration (default ``Config()``; its ``[pump]`` section).
         seed: seed of the first reset (environment i gets ``seed + i``); None: fresh entropy.
+        scale_action: with ``action="box"``, show the actions as ``Box(-1, 1)`` and map them
+            onto the (alpha, psi, reel command) bounds before each step.
         **kwargs: the options of :class:`~kitetow.vector_env.KitePumpVectorEnv` (``wind``,
-            ``duration`` [s], ``speed_bound`` [m/s], ``tension_bound`` [N]).
+            ``duration`` [s], ``speed_bound`` [m/s], ``tension_bound`` [N], ``action``,
+            ``rate_limit``).
 
     At the end of an episode ``infos[i]`` holds ``terminal_observation`` and the last step's
     ``status``, ``time`` [s], ``energy``, ``reel_work`` [J], ``mean_power`` [W],
@@ -255,13 +258,14 @@ class KitePumpVecEnv(CompiledVecEnv):
         config: Config | None = None,
         *,
         seed: int | None = None,
+        scale_action: bool = False,
         **kwargs: Any,
     ) -> None:
         _no_autoreset_kwarg(type(self).__name__, kwargs)
         vector_env = KitePumpVectorEnv(
             num_envs, config, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **kwargs
         )
-        super().__init__(vector_env, seed=seed)
+        super().__init__(vector_env, seed=seed, scale_action=scale_action)
 
 
 __all__ = ["DEEP_FEATURES", "CompiledVecEnv", "KitePumpVecEnv", "KiteTowVecEnv"]
