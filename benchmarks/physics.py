@@ -12,7 +12,10 @@ kernel (``BATCH_LANES`` environments per call, one core): environment-steps per 
 (each pinned to its core) and sums the rates; ``all_cores_scaling`` is that sum over the
 one-core rate (the number of cores if they were independent; on a VM whose cores share a
 physical core or the host's memory bandwidth, less).
-Reference: the original C++ code does 5.8e6 steps/s per core on this kind of machine.
+Reference: the original C++ code (built with -O3) does about 6.5e6 steps per CPU second on
+the 2-core Intel machine of docs/physics.md (benchmarks/original/README.md: how to measure it;
+5.8e6 on the earlier AMD machine); ``speedup_vs_original_cpp`` divides the scalar rate by it
+or by ``--original-cpp-steps-per-s``.
 """
 
 from __future__ import annotations
@@ -37,7 +40,9 @@ from kitetow.physics.batch import BATCH_LANES, batch_wind, batch_wind_data, run_
 from kitetow.physics.integrators import WIND_AT_START, get_integrator
 from kitetow.wind import ConstantWind, LogNoiseWind, WindSource
 
-ORIGINAL_CPP_STEPS_PER_S = 5.8e6
+#: Physics steps per CPU second of the original C++ code, -O3, one thread, on the Intel machine
+#: of docs/physics.md (benchmarks/original/README.md).
+ORIGINAL_CPP_STEPS_PER_S = 6.5e6
 
 
 @numba.njit(cache=True)
@@ -149,6 +154,12 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON line")
     parser.add_argument("--decisions", type=int, default=8000, help="decisions per repeat")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--original-cpp-steps-per-s",
+        type=float,
+        default=ORIGINAL_CPP_STEPS_PER_S,
+        help="the original C++ code's rate on this machine (benchmarks/original/README.md)",
+    )
     args = parser.parse_args()
     numba.set_num_threads(1)
     base = Config()
@@ -174,7 +185,8 @@ def main() -> None:
         results["steps_per_s_batch_all_cores"] / results["steps_per_s_batch"]
     )
     results["decisions_per_s"] = results["steps_per_s"] / 250.0
-    results["speedup_vs_original_cpp"] = results["steps_per_s"] / ORIGINAL_CPP_STEPS_PER_S
+    results["original_cpp_steps_per_s"] = args.original_cpp_steps_per_s
+    results["speedup_vs_original_cpp"] = results["steps_per_s"] / args.original_cpp_steps_per_s
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     results["load_average_1min"] = os.getloadavg()[0]
     results["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus"
