@@ -179,4 +179,4 @@ def test_stochastic_pump_validation_and_evaluation(tmp_path: Path) -> None:
     train_deep_run(dqn_run, progress=False)
     r = runner.invoke(app, ["evaluate", str(dqn_run), "--stochastic", "--no-progress"])
     assert r.exit_code == 2
-    assert "--stochastic: algo dqn has no action distribution" in r.output
+    assert "--stochastic: algo 'dqn' has no action distribution to draw from; use 'ppo'" in r.output

@@ -114,16 +114,14 @@ def evaluate_cmd(
         if model not in MODEL_CHOICES:
             fail(f"--model {model!r}: valid: {', '.join(MODEL_CHOICES)}")
     if stochastic is not None:
-        from kitetow.config.deeprl import STOCHASTIC_ALGOS
+        from kitetow.config.deeprl import stochastic_refusal
 
         flag = "--stochastic" if stochastic else "--deterministic"
         if cfg.deeprl is None:
             fail(f"{flag}: only for deep-RL runs ({run} is a SARSA run, its policy is greedy)")
-        if stochastic and cfg.deeprl.algo not in STOCHASTIC_ALGOS:
-            fail(
-                f"{flag}: algo {cfg.deeprl.algo} has no action distribution to draw from "
-                f"(valid for: {', '.join(STOCHASTIC_ALGOS)})"
-            )
+        why = stochastic_refusal(cfg.deeprl.algo) if stochastic else None
+        if why is not None:
+            fail(f"{flag}: {why}")
     if cfg.deeprl is not None and cfg.deeprl.task == "pump":
         test_wind = _test_wind(run, cfg, wind, out)
         _evaluate_pump_deep(run, policy, episodes, length, seed, model, test_wind, out, stochastic)

@@ -53,6 +53,15 @@ RESERVED_KWARGS: dict[str, str] = {
 }
 
 
+def stochastic_refusal(algo: str) -> str | None:
+    """Why ``algo``'s actions cannot be drawn from its policy (``deeprl.stochastic``,
+    ``--stochastic``), or None when they can."""
+    if algo in STOCHASTIC_ALGOS:
+        return None
+    need = " or ".join(repr(a) for a in STOCHASTIC_ALGOS)
+    return f"algo {algo!r} has no action distribution to draw from; use {need}"
+
+
 class DeepRLConfig(StrictModel):
     """Deep-RL baseline with stable-baselines3: algorithm, budget, networks, optimiser."""
 
@@ -218,12 +227,11 @@ class DeepRLConfig(StrictModel):
                 "{key} = {value}: a best model needs validations (set deeprl.validation_episodes)",
                 {"key": "deeprl.select", "value": "'best'"},
             )
-        if self.stochastic and self.algo not in STOCHASTIC_ALGOS:
+        why = stochastic_refusal(self.algo) if self.stochastic else None
+        if why is not None:
             raise PydanticCustomError(
-                KEY_ERROR,
-                "{key} = {value}: algo {algo} has no action distribution to draw from; use {need}",
-                {"key": "deeprl.stochastic", "value": "true", "algo": repr(self.algo),
-                 "need": " or ".join(repr(a) for a in STOCHASTIC_ALGOS)},
+                KEY_ERROR, "{key} = {value}: {why}",
+                {"key": "deeprl.stochastic", "value": "true", "why": why},
             )  # fmt: skip
         if self.task == "pump":
             self._check_pump()
