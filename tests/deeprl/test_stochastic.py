@@ -118,6 +118,38 @@ def test_models_without_a_usable_distribution_are_refused() -> None:
         parse_config({"deeprl": {"algo": "dqn", "stochastic": True}})
 
 
+def test_sac_draws_are_its_squashed_gaussian(tmp_path: Path) -> None:
+    """SAC's actions drawn by the sampler are tanh(mean + std * normal) of its actor, mapped
+    onto the action space; a placeholder row is its mode, what ``predict`` flies."""
+    cfg = tiny_config("sac", total=64)
+    run = create_deep_run(cfg, tmp_path / "run")
+    train_deep_run(run, progress=False)
+    model = load_deep_policy(run, stochastic=True).model
+    space = model.action_space
+    lo, hi = space.low.astype(np.float64), space.high.astype(np.float64)
+    obs_space = model.observation_space
+    obs = (0.5 * (obs_space.low + obs_space.high)).astype(np.float32)[None, :]
+    with torch.no_grad():
+        mean_t, log_std_t, _ = model.policy.actor.get_action_dist_params(
+            model.policy.obs_to_tensor(obs)[0]
+        )
+    mean = mean_t.numpy()[0].astype(np.float64)
+    std = np.exp(log_std_t.numpy()[0].astype(np.float64))
+    sampler = ActionSampler(model)
+    gen = action_stream(2)
+    draws = np.array([sampler.sample(obs, [gen])[0] for _ in range(20_000)])
+    assert np.all(draws >= lo)
+    assert np.all(draws <= hi)
+    u = np.arctanh(np.clip(2.0 * (draws - lo) / (hi - lo) - 1.0, -1 + 1e-12, 1 - 1e-12))
+    np.testing.assert_allclose(u.mean(axis=0), mean, atol=0.02 * std.max() + 1e-3)
+    np.testing.assert_allclose(u.std(axis=0), std, rtol=0.03)
+    mode = sampler.sample(obs, [None])[0]
+    np.testing.assert_allclose(mode, model.predict(obs, deterministic=True)[0][0], rtol=1e-5)
+    parse_config({"deeprl": {"algo": "sac", "stochastic": True}})  # accepted
+    with pytest.raises(ConfigError, match=r"algo 'td3' has no action distribution"):
+        parse_config({"deeprl": {"algo": "td3", "stochastic": True}})
+
+
 @pytest.mark.parametrize("action", ["discrete", "box"])
 def test_stochastic_evaluation_is_reproducible_per_episode(tmp_path: Path, action: str) -> None:
     """A stochastic PPO flies other actions than its deterministic twin, the same ones on

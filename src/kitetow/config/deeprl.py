@@ -29,7 +29,7 @@ ALGO_ACTIONS: dict[str, tuple[str, ...]] = {
 #: Tasks a deep-RL run trains on: ``kitetow/KiteTow-v0`` or ``kitetow/KitePump-v0``.
 TASKS: tuple[str, ...] = ("tow", "pump")
 #: Algorithms whose policy is a distribution to draw actions from (``deeprl.stochastic``).
-STOCHASTIC_ALGOS: tuple[str, ...] = ("ppo",)
+STOCHASTIC_ALGOS: tuple[str, ...] = ("ppo", "sac")
 
 #: The models of a deep-RL run an evaluation can fly (``deeprl.select``, ``--model``).
 ModelChoice = Literal["final", "best"]
@@ -155,7 +155,7 @@ class DeepRLConfig(StrictModel):
         False,
         description=(
             "validations and evaluations draw each action from the policy's action "
-            "distribution (a numpy stream per episode, reproducible; ppo only) instead of "
+            "distribution (a numpy stream per episode, reproducible; ppo and sac) instead of "
             "taking its most likely action [-]"
         ),
     )

@@ -183,19 +183,28 @@ class ActionSampler:
     (``policy.get_distribution``, one forward pass for a block of observations) and draws
     each row's action from a generator the caller passes per row: a categorical distribution
     (Discrete actions) by inverting its cumulative probabilities with one uniform number, a
-    diagonal Gaussian (Box actions) as mean + std * normal, clipped to the model's action
-    space as ``predict`` clips. Models without such a distribution (DQN, SAC, TD3, or PPO with
-    ``use_sde``) are refused with a message naming the distribution.
+    diagonal Gaussian (PPO's Box actions) as mean + std * normal, clipped to the model's
+    action space as ``predict`` clips, and SAC's squashed Gaussian as tanh(mean + std *
+    normal) mapped from [-1, 1] onto the action space as ``predict`` maps its mode
+    tanh(mean). Models without such a distribution (DQN, TD3, or PPO and SAC with ``use_sde``)
+    are refused with a message naming the distribution.
     """
 
     def __init__(self, model: Any, name: str = "learned") -> None:
         self.model = model
         self.name = name
         policy = getattr(model, "policy", None)
-        if policy is None or not hasattr(policy, "get_distribution"):
+        actor = getattr(policy, "actor", None)
+        self.squashed = hasattr(actor, "get_action_dist_params")
+        if policy is None or not (hasattr(policy, "get_distribution") or self.squashed):
             raise ValueError(
                 f"policy {name!r}: stochastic actions need a model with an action distribution "
-                f"(PPO); {type(model).__name__} has none (deeprl.stochastic)"
+                f"(PPO, SAC); {type(model).__name__} has none (deeprl.stochastic)"
+            )
+        if self.squashed and getattr(actor, "use_sde", False):
+            raise ValueError(
+                f"policy {name!r}: stochastic actions of a SAC model with state-dependent "
+                "exploration (deeprl.kwargs.use_sde) are not supported"
             )
         self.policy = policy
 
@@ -208,6 +217,12 @@ class ActionSampler:
 
         self.policy.set_training_mode(False)
         obs_t, _ = self.policy.obs_to_tensor(obs)
+        if self.squashed:
+            with torch.no_grad():
+                mean_t, log_std_t, _ = self.policy.actor.get_action_dist_params(obs_t)
+            mean = mean_t.cpu().numpy().astype(np.float64)
+            std = np.exp(log_std_t.cpu().numpy().astype(np.float64))
+            return "squashed", mean, std
         with torch.no_grad():
             dist = self.policy.get_distribution(obs_t)
         if isinstance(dist, CategoricalDistribution):
@@ -228,7 +243,7 @@ class ActionSampler:
         """Actions for a block of observations: row ``i`` drawn from ``streams[i]``, or the
         distribution's mode where that is None (a placeholder row; its stream is untouched).
         ``(n,)`` action indices (categorical) or ``(n, d)`` actions in the model's action
-        space (Gaussian)."""
+        space (Gaussian, squashed Gaussian)."""
         kind, a, b = self._distribution(obs)
         if kind == "categorical":
             out = np.argmax(a, axis=1).astype(np.int64)
@@ -243,6 +258,10 @@ class ActionSampler:
             if gen is not None:
                 act[i] = a[i] + b[i] * gen.standard_normal(a.shape[1])
         space = self.model.action_space
+        if kind == "squashed":
+            lo = np.asarray(space.low, dtype=np.float64)
+            hi = np.asarray(space.high, dtype=np.float64)
+            return lo + 0.5 * (np.tanh(act) + 1.0) * (hi - lo)
         return np.clip(act, space.low, space.high)
 
 
