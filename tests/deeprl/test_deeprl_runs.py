@@ -18,7 +18,7 @@ pytest.importorskip("stable_baselines3")
 from typer.testing import CliRunner
 
 from kitetow.cli import app
-from kitetow.config import Config, dump_config, load_config, parse_config
+from kitetow.config import Config, ConfigError, dump_config, load_config, parse_config
 from kitetow.deeprl.evaluate import DeepPolicy, evaluate_deep, load_deep_policy
 from kitetow.deeprl.runs import (
     CHECKPOINT_JSON,
@@ -345,3 +345,48 @@ def test_select_best_needs_validation() -> None:
         parse_config({"deeprl": {"validation_episodes": -1}})
     with pytest.raises(ConfigError, match=r"deeprl\.validation_duration"):
         parse_config({"deeprl": {"validation_episodes": 1, "validation_duration": 0.0}})
+
+
+def test_td3_explores_with_its_own_noise_stream_saved_with_the_model(tmp_path: Path) -> None:
+    """TD3's default exploration noise (0.1 of the half range) comes from one explicit stream
+    for all environments: different noise per environment, the same for the same seed, and
+    the model file carries the stream's state on to a resumed run."""
+    from kitetow.deeprl.algos import load_model
+    from kitetow.deeprl.noise import GaussianActionNoise
+
+    cfg = tiny_config("td3", total=96, n_envs=2)
+    run = create_deep_run(cfg, tmp_path / "run")
+    train_deep_run(run, progress=False)
+    ck = Checkpoint.load(run)
+    model = load_model(cfg, run / ck.model)
+    noise = model.action_noise
+    assert isinstance(noise, GaussianActionNoise)
+    assert noise.sigma == 0.1
+    again = load_model(cfg, run / ck.model).action_noise
+    a, b = noise(), again()
+    assert a.shape == (2, 2)
+    assert np.array_equal(a, b)  # the saved state, not a fresh stream
+    assert not np.array_equal(a[0], a[1])
+    fresh = GaussianActionNoise(0.1, 2, 2, cfg.seed)()
+    assert not np.array_equal(a, fresh)  # 96 decisions of training drew from it
+    # a second run of the same configuration draws the same noise and learns the same
+    other = create_deep_run(cfg, tmp_path / "other")
+    train_deep_run(other, progress=False)
+    for wa, wb in zip(_weights(run), _weights(other), strict=True):
+        assert np.array_equal(wa, wb)
+    sac = tiny_config("sac", total=64)
+    assert sac.deeprl is not None
+    assert sac.deeprl.noise_sigma == 0.0
+
+
+@pytest.mark.parametrize(
+    ("deeprl", "match"),
+    [
+        ({"algo": "ppo", "action_noise": 0.1}, r"deeprl\.action_noise = 0\.1: only sac and td3"),
+        ({"algo": "td3", "action_noise": -0.1}, r"deeprl\.action_noise"),
+        ({"algo": "td3", "kwargs": {"action_noise": 0.1}}, r"set deeprl\.action_noise"),
+    ],
+)
+def test_bad_action_noise_names_the_key(deeprl: dict[str, Any], match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        parse_config({"deeprl": deeprl})

@@ -30,6 +30,8 @@ ALGO_ACTIONS: dict[str, tuple[str, ...]] = {
 TASKS: tuple[str, ...] = ("tow", "pump")
 #: Algorithms whose policy is a distribution to draw actions from (``deeprl.stochastic``).
 STOCHASTIC_ALGOS: tuple[str, ...] = ("ppo", "sac")
+#: Algorithms that take exploration noise on their actions (``deeprl.action_noise``).
+NOISE_ALGOS: tuple[str, ...] = ("sac", "td3")
 
 #: The models of a deep-RL run an evaluation can fly (``deeprl.select``, ``--model``).
 ModelChoice = Literal["final", "best"]
@@ -45,6 +47,7 @@ RESERVED_KWARGS: dict[str, str] = {
     "env": "the environments are made from the configuration",
     "seed": "set the top-level seed",
     "learning_rate": "set deeprl.learning_rate",
+    "action_noise": "set deeprl.action_noise",
     "gamma": "set deeprl.gamma",
     "device": "runs are on the CPU",
     "verbose": "progress is shown by kitetow",
@@ -151,6 +154,16 @@ class DeepRLConfig(StrictModel):
             "for pumping; needs validation_episodes > 0) [-]"
         ),
     )
+    action_noise: float | None = Field(
+        None,
+        ge=0,
+        description=(
+            "standard deviation of the Gaussian exploration noise added to the actions of "
+            "sac or td3, as a fraction of each action's half range (a numpy stream of the "
+            "seed, saved with the model); default 0.1 for td3 (its authors' value; it has "
+            "no other exploration), 0 for sac; 0: none [-]"
+        ),
+    )
     stochastic: bool = Field(
         False,
         description=(
@@ -227,6 +240,13 @@ class DeepRLConfig(StrictModel):
                 "{key} = {value}: a best model needs validations (set deeprl.validation_episodes)",
                 {"key": "deeprl.select", "value": "'best'"},
             )
+        if self.action_noise is not None and self.algo not in NOISE_ALGOS:
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: only sac and td3 add noise to their actions (algo {algo})",
+                {"key": "deeprl.action_noise", "value": self.action_noise,
+                 "algo": repr(self.algo)},
+            )  # fmt: skip
         why = stochastic_refusal(self.algo) if self.stochastic else None
         if why is not None:
             raise PydanticCustomError(
@@ -257,6 +277,14 @@ class DeepRLConfig(StrictModel):
                     "features of docs/pump.md); leave it unset",
                     {"key": f"deeprl.{key}", "value": repr(value)},
                 )
+
+    @property
+    def noise_sigma(self) -> float:
+        """The exploration noise's standard deviation, ``action_noise`` or the algorithm's
+        default (0.1 for td3, else 0) [fraction of the half range]."""
+        if self.action_noise is not None:
+            return float(self.action_noise)
+        return 0.1 if self.algo == "td3" else 0.0
 
     @property
     def action_kind(self) -> str:

@@ -95,8 +95,15 @@ def make_model(config: Config, venv: Any) -> Any:
     check_kwargs(dc)
     set_torch_determinism(dc.torch_threads)
     cls = algorithm_class(dc.algo)
+    kwargs = _model_kwargs(config)
+    sigma = dc.noise_sigma
+    if sigma > 0:
+        from kitetow.deeprl.noise import GaussianActionNoise
+
+        dim = int(venv.action_space.shape[0])
+        kwargs["action_noise"] = GaussianActionNoise(sigma, venv.num_envs, dim, config.seed)
     try:
-        return cls("MlpPolicy", venv, **_model_kwargs(config))
+        return cls("MlpPolicy", venv, **kwargs)
     except (TypeError, ValueError, AssertionError) as err:
         raise ConfigError(
             f"invalid configuration: deeprl.kwargs = {dc.kwargs!r}: "
