@@ -281,3 +281,26 @@ def test_episodes_summary_counts_energy_over_the_full_length() -> None:
         "episodes": 2, "to_the_end": 1, "mean_power_w": (100.0 + 10.0) / 2,
         "cycle_power_w": [950.0, 950.0], "peak_tension_n": [4e4, 4e4], "crash_times_s": [0.1],
     }  # fmt: skip
+
+
+def test_cli_action_override(tmp_path: Path) -> None:
+    from kitetow.cli.deeprl_cmd import _train_config
+
+    cfg = _train_config(None, "pump", "ppo", "box")
+    assert cfg.deeprl is not None
+    assert (cfg.deeprl.algo, cfg.deeprl.action_kind) == ("ppo", "box")
+    path = tmp_path / "box.toml"
+    dump_config(cfg, path)
+    # a new algorithm keeps the configuration's space when it takes it, else its default
+    sac = _train_config(path, None, "sac")
+    dqn = _train_config(path, None, "dqn")
+    assert sac.deeprl is not None
+    assert dqn.deeprl is not None
+    assert (sac.deeprl.action_kind, dqn.deeprl.action_kind) == ("box", "discrete")
+    runner = CliRunner()
+    r = runner.invoke(app, ["deeprl", "train", "--task", "pump", "--action", "grid"])
+    assert r.exit_code == 2
+    assert "--action 'grid': valid: discrete, box" in r.output
+    r = runner.invoke(app, ["deeprl", "train", "--resume", str(tmp_path), "--action", "box"])
+    assert r.exit_code == 2
+    assert "--action cannot be used with --resume" in r.output

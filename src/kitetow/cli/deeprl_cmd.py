@@ -41,6 +41,13 @@ def train_cmd(
     algo: Annotated[
         str | None, typer.Option(help="override deeprl.algo: dqn | ppo | sac | td3")
     ] = None,
+    action: Annotated[
+        str | None,
+        typer.Option(
+            help="override deeprl.action: discrete | box (default: the algorithm's, box for "
+            "sac and td3)"
+        ),
+    ] = None,
     progress: Annotated[bool, typer.Option(help="show the progress bar")] = True,
 ) -> None:
     """Train to deeprl.total_decisions in a run directory, with atomic checkpoints.
@@ -50,6 +57,7 @@ def train_cmd(
     from kitetow.cli._errors import fail, printer
     from kitetow.config.deeprl import ALGO_ACTIONS, TASKS
     from kitetow.deeprl.algos import deeprl_section
+    from kitetow.deeprl.envs import ACTIONS
     from kitetow.deeprl.runs import (
         CHECKPOINT_JSON,
         check_deep_inputs,
@@ -63,8 +71,10 @@ def train_cmd(
         fail(f"--task {task!r}: valid: {', '.join(TASKS)}")
     if algo is not None and algo not in ALGO_ACTIONS:
         fail(f"--algo {algo!r}: valid: {', '.join(ALGO_ACTIONS)}")
-    if resume is not None and (task is not None or algo is not None):
-        fail("--task and --algo cannot be used with --resume (the run keeps its own)")
+    if action is not None and action not in ACTIONS:
+        fail(f"--action {action!r}: valid: {', '.join(ACTIONS)}")
+    if resume is not None and (task is not None or algo is not None or action is not None):
+        fail("--task, --algo and --action cannot be used with --resume (the run keeps its own)")
     preset = config is None and resume is None and task == "pump"
     if not preset and (config is None) == (resume is None):
         fail("give exactly one of CONFIG or --resume DIR (or --task pump for the preset)")
@@ -74,7 +84,7 @@ def train_cmd(
     if resume is not None:
         run_dir = resume
     else:
-        cfg = _train_config(config, task, algo)
+        cfg = _train_config(config, task, algo, action)
         deeprl_section(cfg)
         run_dir = out if out is not None else default_run_dir(config or Path("pump-deeprl"))
         existed = run_dir.exists()
@@ -101,9 +111,14 @@ def train_cmd(
         raise typer.Exit(result.exit_code)
 
 
-def _train_config(config: Path | None, task: str | None, algo: str | None) -> Any:
-    """CONFIG (or, without it, the pumping preset) with the --task and --algo overrides."""
+def _train_config(
+    config: Path | None, task: str | None, algo: str | None, action: str | None = None
+) -> Any:
+    """CONFIG (or, without it, the pumping preset) with the --task, --algo and --action
+    overrides (a new --algo whose algorithm does not take the configuration's action space
+    gets its default one)."""
     from kitetow.config import load_config, parse_config
+    from kitetow.config.deeprl import ALGO_ACTIONS
     from kitetow.pump_baseline import pump_preset
 
     cfg = load_config(config, resolve_paths=True) if config is not None else pump_preset()
@@ -113,6 +128,10 @@ def _train_config(config: Path | None, task: str | None, algo: str | None) -> An
         section["task"] = task
     if algo is not None:
         section["algo"] = algo
+        if section.get("action") not in ALGO_ACTIONS[algo]:
+            section.pop("action", None)  # the configuration's space does not fit the new one
+    if action is not None:
+        section["action"] = action
     if section or config is None:
         data["deeprl"] = section
     return parse_config(data)
