@@ -29,7 +29,9 @@ With ``--task pump`` it measures the pumping task's vector env instead:
 ``gym.make_vec("kitetow/KitePump-v0", num_envs=64, vectorization_mode="vector_entry_point")``
 (the pumping preset: 0.05 s decisions of 50 physics steps, random actions, autoresets
 included), wall clock with 2 numba threads, best of the repeats;
-``pump_vector_env_steps_per_s_cpu`` per CPU second of the process.
+``pump_vector_env_steps_per_s_cpu`` per CPU second of the process;
+``pump_vector_env_box_steps_per_s`` (``_cpu``) the same with ``action="box"`` (uniformly
+random (alpha, psi, reel command) targets).
 
 Usage::
 
@@ -115,8 +117,14 @@ def vector_rate(
         )
         envs.reset(seed=0)
         n_steps = max(1, decisions // n_envs)
-        n_act = int(envs.single_action_space.n)  # type: ignore[attr-defined]
-        actions = np.random.default_rng(0).integers(0, n_act, size=(n_steps, n_envs))
+        space = envs.single_action_space
+        rng = np.random.default_rng(0)
+        if isinstance(space, gym.spaces.Box):  # uniform targets in the bounds
+            size = (n_steps, n_envs, *space.shape)
+            actions = rng.uniform(space.low, space.high, size=size)
+        else:
+            n_act = int(space.n)  # type: ignore[attr-defined]
+            actions = rng.integers(0, n_act, size=(n_steps, n_envs))
         for a in actions[: min(n_steps, 20)]:  # warm-up
             envs.step(a)
 
@@ -214,9 +222,15 @@ def _pump(steps: int, repeats: int, as_json: bool) -> int:
     rate = vector_rate(
         steps, repeats, threads=2, env_id="kitetow/KitePump-v0", config=pump_preset()
     )
+    box = vector_rate(
+        steps, repeats, threads=2, env_id="kitetow/KitePump-v0", config=pump_preset(),
+        action="box",
+    )  # fmt: skip
     result = {
         "pump_vector_env_steps_per_s": round(rate["wall"]),
         "pump_vector_env_steps_per_s_cpu": round(rate["cpu"]),
+        "pump_vector_env_box_steps_per_s": round(box["wall"]),
+        "pump_vector_env_box_steps_per_s_cpu": round(box["cpu"]),
         "vector_n_envs": 64,
         "decisions": steps,
         "repeats": repeats,
