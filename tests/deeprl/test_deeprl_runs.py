@@ -383,10 +383,29 @@ def test_td3_explores_with_its_own_noise_stream_saved_with_the_model(tmp_path: P
     ("deeprl", "match"),
     [
         ({"algo": "ppo", "action_noise": 0.1}, r"deeprl\.action_noise = 0\.1: only sac and td3"),
-        ({"algo": "td3", "action_noise": -0.1}, r"deeprl\.action_noise"),
+        ({"algo": "td3", "action_noise": -0.1}, r"deeprl\.action_noise = -0\.1: expected a"),
+        ({"algo": "td3", "action_noise": [0.1, -0.2]}, r"standard deviation >= 0, or one per"),
+        ({"algo": "td3", "action_noise": []}, r"deeprl\.action_noise"),
         ({"algo": "td3", "kwargs": {"action_noise": 0.1}}, r"set deeprl\.action_noise"),
     ],
 )
 def test_bad_action_noise_names_the_key(deeprl: dict[str, Any], match: str) -> None:
     with pytest.raises(ConfigError, match=match):
         parse_config({"deeprl": deeprl})
+
+
+def test_action_noise_per_action(tmp_path: Path) -> None:
+    """One standard deviation per action: a zero leaves that action without noise; a list of
+    the wrong length is refused when the model is built, naming the key."""
+    from kitetow.deeprl.algos import load_model
+
+    cfg = tiny_config("td3", total=64, action_noise=[0.0, 0.3])
+    run = create_deep_run(cfg, tmp_path / "run")
+    train_deep_run(run, progress=False)
+    noise = load_model(cfg, run / Checkpoint.load(run).model).action_noise
+    draws = np.array([noise() for _ in range(200)])
+    assert np.all(draws[..., 0] == 0.0)
+    np.testing.assert_allclose(draws[..., 1].std(), 0.3, rtol=0.15)
+    bad = tiny_config("td3", total=64, action_noise=[0.1, 0.1, 0.1])
+    with pytest.raises(ConfigError, match=r"action_noise = \[0\.1, 0\.1, 0\.1\]: 3 values for 2"):
+        train_deep_run(create_deep_run(bad, tmp_path / "bad"), progress=False)

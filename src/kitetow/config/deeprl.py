@@ -154,14 +154,14 @@ class DeepRLConfig(StrictModel):
             "for pumping; needs validation_episodes > 0) [-]"
         ),
     )
-    action_noise: float | None = Field(
+    action_noise: float | tuple[float, ...] | None = Field(
         None,
-        ge=0,
         description=(
             "standard deviation of the Gaussian exploration noise added to the actions of "
-            "sac or td3, as a fraction of each action's half range (a numpy stream of the "
-            "seed, saved with the model); default 0.1 for td3 (its authors' value; it has "
-            "no other exploration), 0 for sac; 0: none [-]"
+            "sac or td3, as a fraction of each action's half range: one number, or one per "
+            "action (towing: alpha, psi; pumping: alpha, psi, reel command); a numpy stream "
+            "of the seed, saved with the model; default 0.1 for td3 (its authors' value; it "
+            "has no other exploration), 0 for sac; 0: none [-]"
         ),
     )
     stochastic: bool = Field(
@@ -240,6 +240,16 @@ class DeepRLConfig(StrictModel):
                 "{key} = {value}: a best model needs validations (set deeprl.validation_episodes)",
                 {"key": "deeprl.select", "value": "'best'"},
             )
+        noise = self.action_noise
+        values: tuple[float, ...] = (
+            () if noise is None else (noise if isinstance(noise, tuple) else (noise,))
+        )
+        if noise is not None and not (values and all(v >= 0 for v in values)):
+            raise PydanticCustomError(
+                KEY_ERROR,
+                "{key} = {value}: expected a standard deviation >= 0, or one per action",
+                {"key": "deeprl.action_noise", "value": noise},
+            )
         if self.action_noise is not None and self.algo not in NOISE_ALGOS:
             raise PydanticCustomError(
                 KEY_ERROR,
@@ -279,11 +289,12 @@ class DeepRLConfig(StrictModel):
                 )
 
     @property
-    def noise_sigma(self) -> float:
-        """The exploration noise's standard deviation, ``action_noise`` or the algorithm's
-        default (0.1 for td3, else 0) [fraction of the half range]."""
+    def noise_sigma(self) -> float | tuple[float, ...]:
+        """The exploration noise's standard deviation, ``action_noise`` (one number or one per
+        action) or the algorithm's default (0.1 for td3, else 0) [fraction of the half
+        range]."""
         if self.action_noise is not None:
-            return float(self.action_noise)
+            return self.action_noise
         return 0.1 if self.algo == "td3" else 0.0
 
     @property

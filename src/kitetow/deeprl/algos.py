@@ -10,6 +10,8 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
+import numpy as np
+
 from kitetow.config import Config, ConfigError, DeepRLConfig
 
 INSTALL_HINT = (
@@ -97,10 +99,15 @@ def make_model(config: Config, venv: Any) -> Any:
     cls = algorithm_class(dc.algo)
     kwargs = _model_kwargs(config)
     sigma = dc.noise_sigma
-    if sigma > 0:
+    if np.any(np.asarray(sigma) > 0):
         from kitetow.deeprl.noise import GaussianActionNoise
 
         dim = int(venv.action_space.shape[0])
+        if isinstance(sigma, tuple) and len(sigma) != dim:
+            raise ConfigError(
+                f"invalid configuration: deeprl.action_noise = {list(sigma)}: {len(sigma)} "
+                f"values for {dim} actions (one number, or one per action)"
+            )
         kwargs["action_noise"] = GaussianActionNoise(sigma, venv.num_envs, dim, config.seed)
     try:
         return cls("MlpPolicy", venv, **kwargs)

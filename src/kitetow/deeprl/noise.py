@@ -19,14 +19,17 @@ NOISE_TAG = 0x6E6F697365  # "noise"
 
 
 class GaussianActionNoise(VectorizedActionNoise):
-    """White Gaussian noise of standard deviation ``sigma`` in the algorithm's scaled action
-    space [-1, 1] (where stable-baselines3 adds it, then clips to [-1, 1]), i.e. ``sigma``
-    times each action's half range, for ``n_envs`` environments of ``dim`` actions, from the
-    stream ``SeedSequence([seed, NOISE_TAG])``."""
+    """White Gaussian noise of standard deviation ``sigma`` (one number, or one per action)
+    in the algorithm's scaled action space [-1, 1] (where stable-baselines3 adds it, then
+    clips to [-1, 1]), i.e. ``sigma`` times each action's half range, for ``n_envs``
+    environments of ``dim`` actions, from the stream ``SeedSequence([seed, NOISE_TAG])``."""
 
-    def __init__(self, sigma: float, n_envs: int, dim: int, seed: int) -> None:
+    def __init__(self, sigma: float | tuple[float, ...], n_envs: int, dim: int, seed: int) -> None:
         # not VectorizedActionNoise.__init__: no per-environment copies of one noise
-        self.sigma = float(sigma)
+        s = np.asarray(sigma, dtype=np.float64)
+        if s.ndim > 1 or (s.ndim == 1 and s.shape[0] != dim):
+            raise ValueError(f"sigma = {sigma!r}: one number or {dim}, one per action")
+        self.sigma = float(s) if s.ndim == 0 else s
         self.n_envs = int(n_envs)
         self.dim = int(dim)
         self.generator = np.random.default_rng(np.random.SeedSequence([int(seed), NOISE_TAG]))
@@ -38,4 +41,5 @@ class GaussianActionNoise(VectorizedActionNoise):
         """White noise has no state to reset at an episode's end."""
 
     def __repr__(self) -> str:
-        return f"GaussianActionNoise(sigma={self.sigma}, n_envs={self.n_envs}, dim={self.dim})"
+        sigma = self.sigma if isinstance(self.sigma, float) else self.sigma.tolist()
+        return f"GaussianActionNoise(sigma={sigma}, n_envs={self.n_envs}, dim={self.dim})"
