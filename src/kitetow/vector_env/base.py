@@ -493,5 +493,18 @@ class CompiledVectorEnv(VectorEnv[Any, Any, Any]):
             raise ValueError(f"actions = {a}: every action must be in [0, {n_actions})")
         return a
 
+    def _check_box(self, actions: Any, dim: int, what: str) -> NDArray[Any]:
+        """``actions`` as N finite rows of ``dim`` targets (``what`` names them, with units),
+        else a ``ValueError``."""
+        n = self.num_envs
+        a = np.asarray(actions)
+        if a.shape != (n, dim) or not np.issubdtype(a.dtype, np.number):
+            raise ValueError(
+                f"actions: must be {n} rows of {what} (shape ({n}, {dim})), got shape {a.shape}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"actions: every target of {what} must be finite")
+        return a
+
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (no processes, no figures)."""

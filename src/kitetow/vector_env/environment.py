@@ -234,19 +234,10 @@ class KiteTowVectorEnv(CompiledVectorEnv):
 
     def _set_actions(self, actions: Any) -> None:
         """Check the batch of actions and write it into the kernels' float64 (N, 2) buffer."""
-        n = self.num_envs
         if self.action_mode == "discrete":
             self._acts[:, 0] = self._check_discrete(actions, 9)
             return
-        a = np.asarray(actions)
-        if a.shape != (n, 2) or not np.issubdtype(a.dtype, np.number):
-            raise ValueError(
-                f"actions: must be {n} rows of (alpha, psi) [rad] (shape ({n}, 2)), got shape "
-                f"{a.shape}"
-            )
-        if not np.all(np.isfinite(a)):
-            raise ValueError("actions: every (alpha, psi) target must be finite [rad]")
-        self._acts[:] = a
+        self._acts[:] = self._check_box(actions, 2, "(alpha [rad], psi [rad])")
 
     def __repr__(self) -> str:
         return (

@@ -192,19 +192,10 @@ class KitePumpVectorEnv(CompiledVectorEnv):
 
     def _set_actions(self, actions: Any) -> None:
         """Check the batch of actions and write it into the kernels' float64 (N, 3) buffer."""
-        n = self.num_envs
         if self.action_mode == "discrete":
             self._acts[:, 0] = self._check_discrete(actions, N_PUMP_ACTIONS)
             return
-        a = np.asarray(actions)
-        if a.shape != (n, 3) or not np.issubdtype(a.dtype, np.number):
-            raise ValueError(
-                f"actions: must be {n} rows of (alpha [rad], psi [rad], reel command [m/s]) "
-                f"(shape ({n}, 3)), got shape {a.shape}"
-            )
-        if not np.all(np.isfinite(a)):
-            raise ValueError("actions: every (alpha, psi, reel command) target must be finite")
-        self._acts[:] = a
+        self._acts[:] = self._check_box(actions, 3, "(alpha [rad], psi [rad], reel command [m/s])")
 
     def _observations(self, res: NDArray[np.float64], final: bool) -> Any:
         return res[:, :N_PUMP_OBS].astype(np.float32)
