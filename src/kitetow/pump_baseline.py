@@ -398,10 +398,7 @@ def fly_policies(
     for i in range(n_ep):
         start_rollout(s[i], g[i], trainer.ic, rngs[i], pa.cl.shape[0], pa.psi.shape[0])
         grid_angles(s[i], pa.alpha, pa.psi)
-        pump_result(
-            s[i], g[i], gp, pa.pp, pa.alpha, pa.psi, out[i], 0.0, 0.0, False, low, high, tk,
-            res[i],
-        )  # fmt: skip
+        pump_result(s[i], g[i], gp, pa.pp, out[i], 0.0, 0.0, False, low, high, tk, res[i])
     n_rows = int(pa.pp.n_max // pa.pp.n_sub) + 2
     rec = np.zeros((n_ep, n_rows, N_REC))
     status = np.full(n_ep, RUNNING, dtype=np.int64)

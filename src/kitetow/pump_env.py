@@ -125,8 +125,6 @@ def pump_result(
     g: np.ndarray,
     gp: np.ndarray,
     pp: Any,
-    alpha: np.ndarray,
-    psi: np.ndarray,
     out: np.ndarray,
     beta: float,
     dl: float,
@@ -223,8 +221,8 @@ def pump_env_step(
         reel = action // 9
     update_guidance(s, g, gp, reel)
     failed = status in (CRASHED, NONFINITE)
-    pump_result(s, g, gp, pp, alpha, psi, out, out[PO_BETA], s[Q_L] - l_before, failed, low,
-                high, tk, res)  # fmt: skip
+    pump_result(s, g, gp, pp, out, out[PO_BETA], s[Q_L] - l_before, failed, low, high, tk,
+                res)  # fmt: skip
     return status
 
 
@@ -254,7 +252,7 @@ def pump_env_reset(
     grid_angles(s, alpha, psi)
     reset_guidance(g)
     out[:] = 0.0
-    pump_result(s, g, gp, pp, alpha, psi, out, 0.0, 0.0, False, low, high, tk, res)
+    pump_result(s, g, gp, pp, out, 0.0, 0.0, False, low, high, tk, res)
 
 
 def task_vector(pc: PumpConfig) -> NDArray[np.float64]:

@@ -137,9 +137,10 @@ class KitePumpVectorEnv(CompiledVectorEnv):
         start, gp, low, high, tk = self._single.kernel_constants
         return (
             self._s, self._g, self._acts, self._modes, pa.pp, pa.cl, pa.cd, pa.alpha, pa.psi,
-            self._single.action_params, start, self._step, self._single.wind.kernel, self._wdata, self._wrng,
-            self._next_rng, self._next_start, self._out, self._status, gp, low, high, tk,
-            self._res, self.autoreset_mode == AutoresetMode.SAME_STEP, self._final_res,
+            self._single.action_params, start, self._step, self._single.wind.kernel,
+            self._wdata, self._wrng, self._next_rng, self._next_start, self._out, self._status,
+            gp, low, high, tk, self._res, self.autoreset_mode == AutoresetMode.SAME_STEP,
+            self._final_res,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ properties
