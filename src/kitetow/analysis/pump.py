@@ -35,7 +35,6 @@ from kitetow.pump_baseline import (
     PumpController,
     baseline_cycles,
     feedback_cycles,
-    fly_policies,
     record_cycles,
 )
 from kitetow.rl.pump_trainer import (
@@ -296,8 +295,7 @@ def evaluate_pump_deep(
     with :func:`kitetow.analysis.evaluation.check_eval_dir` by the caller), with
     ``wind.json`` naming the run and the wind. Returns the results (mean cycle power [W],
     ..., ``wind``: the wind flown)."""
-    from kitetow.deeprl.evaluate import block_actor, load_deep_policy
-    from kitetow.pump_env import config_action_space
+    from kitetow.deeprl.evaluate import fly_pump_model, load_deep_policy
     from kitetow.runs import load_run_config
     from kitetow.wind import make_wind
 
@@ -321,9 +319,15 @@ def evaluate_pump_deep(
     policy = load_deep_policy(run_dir, model=model, stochastic=stochastic)
     seeds = [seed + i for i in range(episodes)]
     wind = make_wind(config.wind)  # built (a gridded flow read) once for every flight
-    space = config_action_space(config, policy.action)
-    act = block_actor(policy.model, policy.stochastic, seeds, space)
-    flights = fly_policies(config, act, seeds, wind=wind, duration=duration, action=policy.action)
+    flights = fly_pump_model(
+        config,
+        policy.model,
+        policy.stochastic,
+        policy.action,
+        seeds,
+        wind=wind,
+        duration=duration,
+    )
     fb_flights = [feedback_cycles(config, wind=wind, seed=s, duration=duration) for s in seeds]
     learned, rec = flights[0]
     feedback, fb_rec = fb_flights[0]

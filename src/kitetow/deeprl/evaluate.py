@@ -300,6 +300,28 @@ def block_actor(
     return act
 
 
+def fly_pump_model(
+    config: Config,
+    model: Any,
+    stochastic: bool,
+    action: str,
+    seeds: Sequence[int],
+    *,
+    wind: Any = None,
+    duration: float | None = None,
+) -> list[tuple[Any, NDArray[np.float64]]]:
+    """``model`` (trained on ``KitePumpEnv(config, action=action)``) flying one pumping
+    episode per seed side by side (:func:`kitetow.pump_baseline.fly_policies` with
+    :func:`block_actor`, its actions mapped onto the environment's action space): the
+    validation's and ``kitetow deeprl evaluate``'s flights. Returns (cycle statistics,
+    ``REC_*`` rows) per seed."""
+    from kitetow.pump_baseline import fly_policies
+    from kitetow.pump_env import config_action_space
+
+    act = block_actor(model, stochastic, seeds, config_action_space(config, action))
+    return fly_policies(config, act, seeds, wind=wind, duration=duration, action=action)
+
+
 def file_sha256(path: str | Path) -> str:
     """SHA-256 of a file's bytes."""
     h = hashlib.sha256()

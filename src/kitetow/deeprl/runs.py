@@ -456,7 +456,7 @@ class Validator:
     (:func:`kitetow.deeprl.evaluate.evaluate_deep`, random protocol, seed
     :func:`validation_seed`), scored by their mean distance [m]. Pumping: as many episodes of
     ``kitetow pump evaluate`` (seeds ``validation_seed + i``, flown side by side with one
-    forward pass per decision for all: :func:`kitetow.pump_baseline.fly_policies`), scored by
+    forward pass per decision for all: :func:`kitetow.deeprl.evaluate.fly_pump_model`), scored by
     the reel energy over their full length, crashes included, as a mean power [W]. ``wind``
     is the training environments' source (not built twice); the episodes last ``deeprl.validation_duration`` [s] or the evaluation's length.
     """
@@ -482,16 +482,13 @@ class Validator:
         episode's own stream, :func:`kitetow.deeprl.evaluate.action_stream`)."""
         dc = deeprl_section(self.config)
         if self.pump:
-            from kitetow.deeprl.evaluate import block_actor
-            from kitetow.pump_baseline import fly_policies
-            from kitetow.pump_env import config_action_space
+            from kitetow.deeprl.evaluate import fly_pump_model
             from kitetow.rl.pump_trainer import REC_ENERGY
 
             seeds = [self.seed + i for i in range(self.n_episodes)]
-            space = config_action_space(self.config, dc.action_kind)
-            flights = fly_policies(
-                self.config, block_actor(model, dc.stochastic, seeds, space), seeds,
-                wind=self.wind, duration=self.duration, action=dc.action_kind,
+            flights = fly_pump_model(
+                self.config, model, dc.stochastic, dc.action_kind, seeds, wind=self.wind,
+                duration=self.duration,
             )  # fmt: skip
             energy = sum(float(np.sum(rec[:, REC_ENERGY])) for _, rec in flights)
             return energy / (self.n_episodes * self.duration)
